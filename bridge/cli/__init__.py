@@ -1,0 +1,55 @@
+"""The ``bridge`` command line.
+
+Each subcommand lives in its own module under :mod:`bridge.cli` and exposes ``register(subparsers)``,
+which adds its parser and sets ``func`` (called with the parsed namespace, returns the exit code).
+Subcommand modules import heavy things (numpy, scipy, matplotlib, hidapi, the SDK) inside their
+``func``, never at module level, so ``bridge --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from collections.abc import Sequence
+
+from bridge import __version__
+from bridge.errors import InputError
+
+from . import devices, hid, replay
+
+_SUBCOMMAND_MODULES = (replay, devices, hid)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="bridge",
+        description="Point a Dynamixel pan-tilt gimbal with a HID trackball; replay and record tours.",
+    )
+    parser.add_argument("--version", action="version", version=f"bridge {__version__}")
+    parser.add_argument(
+        "-v", "--verbose", action="count", default=0, help="more log output (-v info, -vv debug)"
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for module in _SUBCOMMAND_MODULES:
+        module.register(sub)
+    return parser
+
+
+def _configure_logging(verbosity: int) -> None:
+    level = logging.WARNING if verbosity <= 0 else logging.INFO if verbosity == 1 else logging.DEBUG
+    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    _configure_logging(args.verbose)
+    try:
+        code: int = args.func(args)
+    except InputError as exc:
+        print(f"bridge: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    return code

@@ -1,0 +1,44 @@
+"""The ``firmware-sim`` command line: simulated devices for the bridge.
+
+Each device family lives in its own subpackage and exposes ``register(subparsers)`` in its ``cli``
+module, which adds its parser and sets ``func`` (called with the parsed namespace, returns the exit
+code).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from collections.abc import Sequence
+
+from firmware_sim.dxl import cli as dxl_cli
+from firmware_sim.errors import SimInputError
+from firmware_sim.trackball import cli as trackball_cli
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="firmware-sim",
+        description="Simulated Dynamixel X-series servos on a pseudo-terminal and a simulated HID trackball.",
+    )
+    parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    dxl_cli.register(sub)
+    trackball_cli.register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    level = logging.WARNING if args.verbose <= 0 else logging.INFO if args.verbose == 1 else logging.DEBUG
+    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
+    try:
+        code: int = args.func(args)
+    except SimInputError as exc:
+        print(f"firmware-sim: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    return code
