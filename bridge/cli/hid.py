@@ -1,16 +1,19 @@
-"""``bridge hid``: placeholder until its issue lands."""
+"""``bridge hid ...``: HID report descriptors and live trackball input.
+
+The offline commands (``describe``, ``decode``) live in :mod:`bridge.cli.hid_offline`; the live ones
+(``monitor``, ``record``) in :mod:`bridge.cli.hid_live`. Each exposes ``register(hid_subparsers)``.
+"""
 
 from __future__ import annotations
 
 import argparse
 from typing import Any
 
+from . import hid_live, hid_offline
+
 
 def register(sub: argparse._SubParsersAction[Any]) -> None:
-    p = sub.add_parser("hid", help="(not yet implemented)")
-    p.set_defaults(func=_run)
-
-
-def _run(args: argparse.Namespace) -> int:
-    print("bridge hid: not yet implemented")
-    return 1
+    p = sub.add_parser("hid", help="HID descriptors and reports: describe, decode, monitor, record")
+    hid_sub = p.add_subparsers(dest="hid_command", metavar="HID_COMMAND", required=True)
+    hid_offline.register(hid_sub)
+    hid_live.register(hid_sub)
