@@ -1,0 +1,118 @@
+"""Fixtures for the transport, control and SDK tests of the simulated Dynamixel bus."""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pytest
+from firmware_sim.dxl.control import ControlChannel, ControlClient, ControlCommands
+from firmware_sim.dxl.pty_link import PtyLink
+from firmware_sim.dxl.server import BusLike, BusServer, WireFaults
+
+
+@dataclass(frozen=True)
+class FakeReply:
+    servo_id: int
+    data: bytes
+    return_delay_s: float = 0.0
+
+
+@dataclass
+class FakeServo:
+    hardware_errors: list[int] = field(default_factory=list)
+    voltage: list[int] = field(default_factory=list)
+    temperature: list[int] = field(default_factory=list)
+
+    def inject_hardware_error(self, bit: int) -> None:
+        self.hardware_errors.append(bit)
+
+    def set_input_voltage(self, raw: int) -> None:
+        self.voltage.append(raw)
+
+    def set_temperature(self, celsius: int) -> None:
+        self.temperature.append(celsius)
+
+
+class ScriptedBus:
+    """A test double of ``Bus``: when the bytes fed so far end with a scripted request, its replies come
+    back (and the buffer is cleared). Every call is recorded, and ``fed`` is set after each feed."""
+
+    def __init__(self, script: Mapping[bytes, Sequence[FakeReply]] | None = None) -> None:
+        self.script = dict(script or {})
+        self.buffer = b""
+        self.feeds: list[tuple[bytes, float, int | None]] = []
+        self.advances: list[float] = []
+        self.servos: dict[int, FakeServo] = {1: FakeServo(), 2: FakeServo()}
+        self.fed = threading.Event()
+        self.advanced = threading.Event()
+
+    def feed(self, data: bytes, now: float, host_baud: int | None = None) -> list[FakeReply]:
+        self.feeds.append((data, now, host_baud))
+        self.buffer += data
+        out: list[FakeReply] = []
+        for request, replies in self.script.items():
+            if self.buffer.endswith(request):
+                out = list(replies)
+                self.buffer = b""
+                break
+        self.fed.set()
+        return out
+
+    def advance(self, now: float) -> None:
+        self.advances.append(now)
+        self.advanced.set()
+
+
+@dataclass
+class RunningSim:
+    server: BusServer
+    path: Path
+    control_path: Path
+    thread: threading.Thread
+
+    def control(self) -> ControlClient:
+        return ControlClient(self.control_path)
+
+
+SimFactory = Callable[..., RunningSim]
+
+
+@pytest.fixture
+def start_sim(tmp_path: Path) -> Iterator[SimFactory]:
+    """Start a ``BusServer`` (with its control channel) in a thread; stopped and joined at teardown."""
+    running: list[RunningSim] = []
+
+    def start(
+        bus: BusLike, servos: Mapping[int, Any] | None = None, name: str = "dxl", **kw: Any
+    ) -> RunningSim:
+        path = tmp_path / name
+        kw.setdefault("faults", WireFaults())
+        server = BusServer(bus, PtyLink(path), **kw)
+        control_path = tmp_path / f"{name}.ctl"
+        channel = ControlChannel(
+            control_path, server, ControlCommands(server, servos or getattr(bus, "servos", {}))
+        )
+        channel.open()
+
+        def target() -> None:
+            try:
+                server.run()
+            finally:
+                channel.close()
+
+        thread = threading.Thread(target=target, name=f"sim-{name}", daemon=True)
+        thread.start()
+        assert server.ready.wait(5.0), "simulator did not become ready"
+        sim = RunningSim(server, path, control_path, thread)
+        running.append(sim)
+        return sim
+
+    yield start
+    for sim in running:
+        sim.server.stop()
+        sim.thread.join(5.0)
+        assert not sim.thread.is_alive(), "simulator thread did not stop"
