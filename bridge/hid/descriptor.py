@@ -55,7 +55,16 @@ MAX_COLLECTION_DEPTH = 256
 
 
 class DescriptorError(ValueError):
-    """The descriptor bytes are malformed; the message names the byte offset of the bad item."""
+    """The descriptor bytes are malformed; the message names the byte offset of the bad item.
+
+    ``offset`` is that byte offset (None when the problem is not one item); ``reason`` the message
+    without the ``byte N:`` prefix.
+    """
+
+    def __init__(self, reason: str, offset: int | None = None) -> None:
+        super().__init__(f"byte {offset}: {reason}" if offset is not None else reason)
+        self.reason = reason
+        self.offset = offset
 
 
 class ItemType(enum.IntEnum):
@@ -110,17 +119,15 @@ def iter_items(data: bytes) -> Iterator[Item]:
         prefix = data[pos]
         if prefix == 0xFE:  # long item: bDataSize, bLongItemTag, data
             if pos + 3 > n:
-                raise DescriptorError(f"byte {pos}: truncated long item header")
+                raise DescriptorError("truncated long item header", pos)
             size = data[pos + 1]
             if pos + 3 + size > n:
-                raise DescriptorError(f"byte {pos}: long item needs {size} data bytes, {n - pos - 3} left")
+                raise DescriptorError(f"long item needs {size} data bytes, {n - pos - 3} left", pos)
             pos += 3 + size
             continue
         size = (0, 1, 2, 4)[prefix & 0x3]
         if pos + 1 + size > n:
-            raise DescriptorError(
-                f"byte {pos}: item 0x{prefix:02x} needs {size} data bytes, {n - pos - 1} left"
-            )
+            raise DescriptorError(f"item 0x{prefix:02x} needs {size} data bytes, {n - pos - 1} left", pos)
         yield Item(pos, ItemType((prefix >> 2) & 0x3), prefix >> 4, bytes(data[pos + 1 : pos + 1 + size]))
         pos += 1 + size
 
@@ -317,11 +324,11 @@ def parse_descriptor(data: bytes) -> ReportDescriptor:
                 kind = _MAIN_KIND[item.tag]
                 if glob.report_size > MAX_REPORT_SIZE:
                     raise DescriptorError(
-                        f"byte {item.offset}: Report Size {glob.report_size} exceeds {MAX_REPORT_SIZE} bits"
+                        f"Report Size {glob.report_size} exceeds {MAX_REPORT_SIZE} bits", item.offset
                     )
                 if glob.report_count > MAX_REPORT_COUNT:
                     raise DescriptorError(
-                        f"byte {item.offset}: Report Count {glob.report_count} exceeds {MAX_REPORT_COUNT}"
+                        f"Report Count {glob.report_count} exceeds {MAX_REPORT_COUNT}", item.offset
                     )
                 if glob.report_id is None and first_unnumbered_main is None:
                     first_unnumbered_main = item.offset
@@ -354,7 +361,7 @@ def parse_descriptor(data: bytes) -> ReportDescriptor:
                     )
             elif item.tag == 0xA:  # Collection
                 if len(open_stack) >= MAX_COLLECTION_DEPTH:
-                    raise DescriptorError(f"byte {item.offset}: collections nested too deep")
+                    raise DescriptorError("collections nested too deep", item.offset)
                 usage = loc.usages[0].first if loc.usages else 0
                 idx = len(collections)
                 collections.append(
@@ -363,10 +370,10 @@ def parse_descriptor(data: bytes) -> ReportDescriptor:
                 open_stack.append(idx)
             elif item.tag == 0xC:  # End Collection
                 if not open_stack:
-                    raise DescriptorError(f"byte {item.offset}: End Collection without an open Collection")
+                    raise DescriptorError("End Collection without an open Collection", item.offset)
                 open_stack.pop()
             else:
-                raise DescriptorError(f"byte {item.offset}: unknown main item tag 0x{item.tag:x}")
+                raise DescriptorError(f"unknown main item tag 0x{item.tag:x}", item.offset)
             loc = _Locals()
         elif item.type is ItemType.GLOBAL:
             tag = item.tag
@@ -390,21 +397,21 @@ def parse_descriptor(data: bytes) -> ReportDescriptor:
             elif tag == 0x8:
                 rid = item.unsigned
                 if rid == 0 or rid > 0xFF:
-                    raise DescriptorError(f"byte {item.offset}: Report ID {rid} is invalid (must be 1..255)")
+                    raise DescriptorError(f"Report ID {rid} is invalid (must be 1..255)", item.offset)
                 glob.report_id = rid
                 numbered = True
             elif tag == 0x9:
                 glob.report_count = item.unsigned
             elif tag == 0xA:
                 if len(stack) >= MAX_PUSH_DEPTH:
-                    raise DescriptorError(f"byte {item.offset}: Push nested deeper than {MAX_PUSH_DEPTH}")
+                    raise DescriptorError(f"Push nested deeper than {MAX_PUSH_DEPTH}", item.offset)
                 stack.append(glob.copy())
             elif tag == 0xB:
                 if not stack:
-                    raise DescriptorError(f"byte {item.offset}: Pop without Push")
+                    raise DescriptorError("Pop without Push", item.offset)
                 glob = stack.pop()
             else:
-                raise DescriptorError(f"byte {item.offset}: unknown global item tag 0x{item.tag:x}")
+                raise DescriptorError(f"unknown global item tag 0x{item.tag:x}", item.offset)
         elif item.type is ItemType.LOCAL:
             tag = item.tag
             if tag == 0xA:  # Delimiter: keep only the first usage set of each delimited group
@@ -413,7 +420,7 @@ def parse_descriptor(data: bytes) -> ReportDescriptor:
                     loc.delimiter_sets += 1
                 elif item.unsigned == 0:
                     if loc.delimiter_depth == 0:
-                        raise DescriptorError(f"byte {item.offset}: close Delimiter without an open one")
+                        raise DescriptorError("close Delimiter without an open one", item.offset)
                     loc.delimiter_depth -= 1
                 continue
             if loc.delimiter_depth and loc.delimiter_sets > 1 and tag in (0x0, 0x1, 0x2):
@@ -425,29 +432,25 @@ def parse_descriptor(data: bytes) -> ReportDescriptor:
                 loc.usage_min, loc.usage_min_extended = u.first, u.extended
             elif tag == 0x2:
                 if loc.usage_min is None:
-                    raise DescriptorError(f"byte {item.offset}: Usage Maximum without Usage Minimum")
+                    raise DescriptorError("Usage Maximum without Usage Minimum", item.offset)
                 hi = item.unsigned
                 if len(item.data) < 4:
                     hi = (loc.usage_min & 0xFFFF0000) | (hi & 0xFFFF)
                 if hi < loc.usage_min:
                     raise DescriptorError(
-                        f"byte {item.offset}: Usage Maximum 0x{hi:x} below Usage Minimum 0x{loc.usage_min:x}"
+                        f"Usage Maximum 0x{hi:x} below Usage Minimum 0x{loc.usage_min:x}", item.offset
                     )
                 loc.usages.append(_Usage(loc.usage_min, hi, loc.usage_min_extended))
                 loc.usage_min = None
             # designator/string items carry nothing a pointer needs
         else:
-            raise DescriptorError(
-                f"byte {item.offset}: reserved item type (prefix 0x{data[item.offset]:02x})"
-            )
+            raise DescriptorError(f"reserved item type (prefix 0x{data[item.offset]:02x})", item.offset)
 
     if open_stack:
         c = collections[open_stack[-1]]
-        raise DescriptorError(
-            f"byte {c.offset}: Collection is never closed (descriptor ends at byte {len(data)})"
-        )
+        raise DescriptorError(f"Collection is never closed (descriptor ends at byte {len(data)})", c.offset)
     if numbered and first_unnumbered_main is not None:
         raise DescriptorError(
-            f"byte {first_unnumbered_main}: main item before any Report ID, in a descriptor that uses them"
+            "main item before any Report ID, in a descriptor that uses them", first_unnumbered_main
         )
     return ReportDescriptor(tuple(collections), tuple(fields), numbered, len(data), report_bits)
