@@ -1,0 +1,503 @@
+"""The HID input source: a pointer device read through hidapi's Linux ``hidraw`` backend.
+
+The daemon loop talks to an :class:`InputSource`:
+
+- ``open()`` finds the device the selector names, opens it and parses its report descriptor;
+- ``wait(timeout)`` returns as soon as a report is queued (or after ``timeout`` s): the read blocks in
+  the kernel (``poll`` inside hidapi), no fixed sleep, so a report is available to the loop within
+  microseconds of its arrival;
+- ``drain()`` reads every queued report without blocking and returns one :class:`InputBatch`: the
+  summed motion (a reader that takes only one report per tick lags by seconds: hidraw queues 64), the
+  button state after the last report, and the button edges within the batch, so a click (press and
+  release between two ticks) is not lost;
+- ``close()``.
+
+Unplug: a read error closes the device and the batch says ``lost``; ``drain()`` then rescans (by the
+selector, never the old path: the hidraw node number changes on replug) with exponential backoff on
+the injected clock, reopens, and the batch that brings it back says ``resumed``. Buttons held when the
+device went away are reported released.
+
+Permissions: a node that exists but cannot be opened raises :class:`HidPermissionError`, whose
+message names the node and gives the udev rule that fixes it.
+
+hidapi: use ``import hidraw`` on Linux. The wheel's ``import hid`` is the libusb backend: it detaches
+the kernel driver (the desktop loses the mouse) and cannot reach Bluetooth devices.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import math
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+from bridge.hid.decode import NotPointerReportError, PointerEvent, ReportError, decode
+from bridge.hid.descriptor import DescriptorError
+from bridge.hid.layout import PointerLayout, parse_pointer_layout
+from bridge.hid.select import DEFAULT_SELECTOR, DeviceInfo, Selector, devices_from_enumerate, select_devices
+from bridge.hid.udev import permission_hint
+
+log = logging.getLogger(__name__)
+
+#: Bytes asked for per read; hidraw returns one report per read, truncated to this.
+READ_SIZE = 4096
+#: Upper bound on reports read by one drain (a device can fill its queue faster than we empty it).
+MAX_REPORTS_PER_DRAIN = 4096
+
+
+class Clock(Protocol):
+    def monotonic(self) -> float: ...
+
+    def sleep(self, seconds: float) -> None: ...
+
+
+class SystemClock:
+    def monotonic(self) -> float:
+        return time.monotonic()
+
+    def sleep(self, seconds: float) -> None:
+        time.sleep(seconds)
+
+
+class HidDevice(Protocol):
+    """The methods of ``hidraw.device()`` the source uses."""
+
+    def open_path(self, path: bytes) -> None: ...
+
+    def set_nonblocking(self, v: int) -> Any: ...
+
+    def read(self, max_length: int, timeout_ms: int = 0) -> list[int]: ...
+
+    def get_report_descriptor(self) -> list[int]: ...
+
+    def close(self) -> None: ...
+
+
+class HidBackend(Protocol):
+    """The functions of the ``hidraw`` module the source uses (the module itself, or a fake)."""
+
+    def enumerate(self, vendor_id: int = 0, product_id: int = 0) -> list[dict[str, Any]]: ...
+
+    def device(self) -> HidDevice: ...
+
+
+def default_backend() -> HidBackend:
+    """cython-hidapi's hidraw backend (Linux)."""
+    import hidraw
+
+    backend: HidBackend = hidraw
+    return backend
+
+
+class HidSourceError(Exception):
+    """The device cannot be used; the message says which device and why."""
+
+
+class DeviceNotFoundError(HidSourceError):
+    pass
+
+
+class HidPermissionError(HidSourceError):
+    """The node exists but cannot be opened; the message includes the udev rule."""
+
+    def __init__(self, device: DeviceInfo) -> None:
+        self.device = device
+        super().__init__(
+            permission_hint(device.path_str, device.vendor_id, device.product_id, device.bus_type)
+        )
+
+
+class DeviceOpenError(HidSourceError):
+    pass
+
+
+@dataclass(frozen=True, slots=True)
+class TimedReport:
+    """One report as read (report ID first when the device numbers its reports), with its read time."""
+
+    t: float
+    data: bytes
+
+
+@dataclass(frozen=True, slots=True)
+class InputBatch:
+    """What one ``drain()`` collected.
+
+    ``buttons`` is the state after the last report (bit n-1 = Button n); ``pressed``/``released``
+    have a bit for every button that went down/up at least once during the batch (a click inside one
+    batch sets both). ``lost``: the device went away during this batch; ``resumed``: it came back.
+    ``connected`` is the state at the end of the batch. ``t_first``/``t_last``: read times of the first
+    and last pointer report (``None`` when there was none). ``raw``: every report read, when the source
+    keeps them (``keep_raw=True``), for recording.
+    """
+
+    dx: int = 0
+    dy: int = 0
+    wheel: int = 0
+    hwheel: int = 0
+    buttons: int = 0
+    pressed: int = 0
+    released: int = 0
+    reports: int = 0
+    ignored: int = 0
+    connected: bool = True
+    lost: bool = False
+    resumed: bool = False
+    t_first: float | None = None
+    t_last: float | None = None
+    events: tuple[PointerEvent, ...] = ()
+    raw: tuple[TimedReport, ...] = ()
+
+    @property
+    def moved(self) -> bool:
+        return bool(self.dx or self.dy or self.wheel or self.hwheel)
+
+
+class InputSource(Protocol):
+    """What the daemon loop needs from an input device (the hidraw source or a simulated twin)."""
+
+    @property
+    def connected(self) -> bool: ...
+
+    def open(self) -> None: ...
+
+    def wait(self, timeout: float) -> bool: ...
+
+    def drain(self) -> InputBatch: ...
+
+    def close(self) -> None: ...
+
+
+@dataclass
+class Backoff:
+    """Rescan delays: ``initial``, then times ``factor`` each failure, capped at ``maximum`` (seconds)."""
+
+    initial: float = 0.1
+    factor: float = 2.0
+    maximum: float = 2.0
+    _next: float = field(default=0.0, init=False)
+
+    def __post_init__(self) -> None:
+        if not (self.initial > 0 and self.factor >= 1 and self.maximum >= self.initial):
+            raise ValueError("backoff needs initial > 0, factor >= 1, maximum >= initial")
+        self._next = self.initial
+
+    def next_delay(self) -> float:
+        delay = self._next
+        self._next = min(self._next * self.factor, self.maximum)
+        return delay
+
+    def reset(self) -> None:
+        self._next = self.initial
+
+
+def _default_access(path: bytes) -> bool:
+    return os.access(path, os.R_OK | os.W_OK)
+
+
+def _default_exists(path: bytes) -> bool:
+    return os.path.exists(path)
+
+
+class _Accumulator:
+    """Sums one batch."""
+
+    __slots__ = ("buttons", "dx", "dy", "events", "hwheel", "ignored", "pressed", "released", "reports",
+                 "t_first", "t_last", "wheel")  # fmt: skip
+
+    def __init__(self, buttons: int) -> None:
+        self.dx = self.dy = self.wheel = self.hwheel = 0
+        self.buttons = buttons
+        self.pressed = self.released = 0
+        self.reports = self.ignored = 0
+        self.t_first: float | None = None
+        self.t_last: float | None = None
+        self.events: list[PointerEvent] = []
+
+    def add(self, ev: PointerEvent, t: float) -> None:
+        self.dx += ev.dx
+        self.dy += ev.dy
+        self.wheel += ev.wheel
+        self.hwheel += ev.hwheel
+        changed = ev.buttons ^ self.buttons
+        if changed:
+            self.pressed |= changed & ev.buttons
+            self.released |= changed & self.buttons
+            self.buttons = ev.buttons
+        self.reports += 1
+        if self.t_first is None:
+            self.t_first = t
+        self.t_last = t
+        self.events.append(ev)
+
+    def release_all(self) -> None:
+        self.released |= self.buttons
+        self.buttons = 0
+
+
+class HidrawSource:
+    """An :class:`InputSource` on hidapi's ``hidraw`` backend (or anything with its interface)."""
+
+    def __init__(
+        self,
+        selector: Selector = DEFAULT_SELECTOR,
+        backend: HidBackend | None = None,
+        clock: Clock | None = None,
+        *,
+        backoff: Backoff | None = None,
+        access: Callable[[bytes], bool] | None = None,
+        exists: Callable[[bytes], bool] | None = None,
+        layout_for: Callable[[bytes, DeviceInfo], PointerLayout] | None = None,
+        keep_raw: bool = False,
+    ) -> None:
+        self.selector = selector
+        self._backend = backend if backend is not None else default_backend()
+        self._clock: Clock = clock if clock is not None else SystemClock()
+        self._backoff = backoff if backoff is not None else Backoff()
+        self._access = access if access is not None else _default_access
+        self._exists = exists if exists is not None else _default_exists
+        self._layout_for = layout_for if layout_for is not None else _parse_layout
+        self._keep_raw = keep_raw
+        self._dev: HidDevice | None = None
+        self._info: DeviceInfo | None = None
+        self._layout: PointerLayout | None = None
+        self._descriptor: bytes = b""
+        self._buttons = 0
+        self._pending: list[TimedReport] = []
+        self._lost_pending = False
+        self._opened = False
+        self._next_scan = 0.0
+        self._warned_permission: set[bytes] = set()
+        self.reconnects = 0
+
+    # -- state ----------------------------------------------------------------------------------------
+    @property
+    def connected(self) -> bool:
+        return self._dev is not None
+
+    @property
+    def device(self) -> DeviceInfo | None:
+        """The device currently open (``None`` while disconnected)."""
+        return self._info
+
+    @property
+    def layout(self) -> PointerLayout | None:
+        return self._layout
+
+    @property
+    def descriptor(self) -> bytes:
+        """The report descriptor of the device last opened."""
+        return self._descriptor
+
+    # -- finding and opening ------------------------------------------------------------------------------
+    def candidates(self) -> list[DeviceInfo]:
+        """Devices matching the selector now, pointer collections first."""
+        found = select_devices(devices_from_enumerate(self._backend.enumerate()), self.selector)
+        return sorted(found, key=lambda d: not d.is_pointer)
+
+    def _open_device(self, info: DeviceInfo) -> None:
+        dev = self._backend.device()
+        try:
+            dev.open_path(info.path)
+        except OSError:
+            if self._exists(info.path) and not self._access(info.path):
+                raise HidPermissionError(info) from None
+            raise DeviceOpenError(f"{info.describe()}: open failed") from None
+        try:
+            descriptor = bytes(dev.get_report_descriptor())
+            layout = self._layout_for(descriptor, info)
+            dev.set_nonblocking(1)
+        except OSError as exc:
+            dev.close()
+            raise DeviceOpenError(f"{info.describe()}: cannot read the report descriptor ({exc})") from None
+        except (DescriptorError, ValueError) as exc:
+            dev.close()
+            raise DeviceOpenError(f"{info.describe()}: {exc}") from None
+        self._dev, self._info, self._layout, self._descriptor = dev, info, layout, descriptor
+        self._backoff.reset()
+        log.info("reading %s", info.describe())
+
+    def open(self) -> None:
+        """Open the first device the selector matches; raises :class:`HidSourceError` subclasses."""
+        if self._dev is not None:
+            return
+        found = self.candidates()
+        if not found:
+            raise DeviceNotFoundError(f"no HID device matches {self.selector}")
+        if len(found) > 1:
+            log.info("%d devices match %s; using %s", len(found), self.selector, found[0].describe())
+        self._open_device(found[0])
+        self._opened = True
+
+    def close(self) -> None:
+        if self._dev is not None:
+            self._dev.close()
+        self._dev = None
+        self._info = None
+        self._pending.clear()
+        self._opened = False
+
+    def _drop_device(self, now: float, why: str) -> None:
+        info = self._info
+        if self._dev is not None:
+            with contextlib.suppress(OSError):
+                self._dev.close()
+        self._dev = None
+        self._info = None
+        self._lost_pending = True
+        self._next_scan = now + self._backoff.next_delay()
+        log.warning(
+            "input lost: %s (%s); rescanning for %s", info.describe() if info else "?", why, self.selector
+        )
+
+    def _rescan(self, now: float) -> bool:
+        for info in self.candidates():
+            try:
+                self._open_device(info)
+            except HidPermissionError as exc:
+                if info.path not in self._warned_permission:
+                    self._warned_permission.add(info.path)
+                    log.error("%s", exc)
+                continue
+            except DeviceOpenError as exc:
+                log.debug("rescan: %s", exc)
+                continue
+            self.reconnects += 1
+            log.warning("input resumed: %s", info.describe())
+            return True
+        self._next_scan = now + self._backoff.next_delay()
+        return False
+
+    # -- reading --------------------------------------------------------------------------------------
+    def wait(self, timeout: float) -> bool:
+        """Block until a report is queued (True) or ``timeout`` seconds pass (False).
+
+        While disconnected, sleeps on the clock until the next rescan is due (at most ``timeout``) and
+        returns True when it is, so the caller's ``drain()`` rescans.
+        """
+        if self._pending or self._lost_pending:
+            return True
+        dev = self._dev
+        if dev is None:
+            if not self._opened:
+                return False
+            now = self._clock.monotonic()
+            delay = min(timeout, self._next_scan - now)
+            if delay > 0:
+                self._clock.sleep(delay)
+            return self._clock.monotonic() >= self._next_scan
+        timeout_ms = math.ceil(timeout * 1000.0) if timeout > 0 else 0
+        try:
+            data = dev.read(READ_SIZE, timeout_ms) if timeout_ms > 0 else dev.read(READ_SIZE)
+        except OSError as exc:
+            self._drop_device(self._clock.monotonic(), str(exc))
+            return True
+        if not data:
+            return False
+        self._pending.append(TimedReport(self._clock.monotonic(), bytes(data)))
+        return True
+
+    def drain(self) -> InputBatch:
+        """Every queued report, summed; rescans when the device is gone and a rescan is due."""
+        acc = _Accumulator(self._buttons)
+        raw: list[TimedReport] = []
+        lost = self._lost_pending
+        resumed = False
+        self._lost_pending = False
+        if lost:
+            acc.release_all()
+        for rep in self._pending:
+            self._take(rep, acc, raw)
+        self._pending.clear()
+        if self._dev is None and self._opened and not lost:
+            now = self._clock.monotonic()
+            if now >= self._next_scan:
+                resumed = self._rescan(now)
+        dev = self._dev
+        clock = self._clock
+        n = 0
+        while dev is not None and n < MAX_REPORTS_PER_DRAIN:
+            try:
+                data = dev.read(READ_SIZE)
+            except OSError as exc:
+                self._drop_device(clock.monotonic(), str(exc))
+                self._lost_pending = False
+                lost = True
+                acc.release_all()
+                break
+            if not data:
+                break
+            n += 1
+            self._take(TimedReport(clock.monotonic(), bytes(data)), acc, raw)
+        self._buttons = acc.buttons
+        return InputBatch(
+            dx=acc.dx,
+            dy=acc.dy,
+            wheel=acc.wheel,
+            hwheel=acc.hwheel,
+            buttons=acc.buttons,
+            pressed=acc.pressed,
+            released=acc.released,
+            reports=acc.reports,
+            ignored=acc.ignored,
+            connected=self._dev is not None,
+            lost=lost,
+            resumed=resumed,
+            t_first=acc.t_first,
+            t_last=acc.t_last,
+            events=tuple(acc.events),
+            raw=tuple(raw),
+        )
+
+    def _take(self, rep: TimedReport, acc: _Accumulator, raw: list[TimedReport]) -> None:
+        layout = self._layout
+        if layout is None:
+            return
+        for chunk in split_reports(layout, rep.data):
+            if self._keep_raw:
+                raw.append(TimedReport(rep.t, chunk))
+            try:
+                ev = decode(layout, chunk)
+            except NotPointerReportError:
+                acc.ignored += 1
+                continue
+            except ReportError as exc:
+                acc.ignored += 1
+                log.debug("undecodable report %s: %s", chunk.hex(), exc)
+                continue
+            acc.add(ev, rep.t)
+
+
+def split_reports(layout: PointerLayout, data: bytes) -> list[bytes]:
+    """Split one read into reports by the descriptor's report lengths.
+
+    Real hidraw returns exactly one report per read. umockdev's scripted device is a byte stream:
+    reports that arrive before the reader reads come back concatenated. A read whose length is that
+    of its report (the normal case) is returned as is; so is anything that does not split cleanly.
+    """
+    if layout.numbered:
+        out: list[bytes] = []
+        i = 0
+        while i < len(data):
+            rid = data[i]
+            rl = layout.reports.get(rid)
+            length = rl.length if rl is not None else layout.other_reports.get(rid)
+            if not length or i + length > len(data):
+                return [data] if not out else [*out, data[i:]]
+            if i == 0 and length == len(data):
+                return [data]
+            out.append(data[i : i + length])
+            i += length
+        return out
+    length = layout.reports[None].length if None in layout.reports else 0
+    if length and len(data) > length and len(data) % length == 0:
+        return [data[i : i + length] for i in range(0, len(data), length)]
+    return [data]
+
+
+def _parse_layout(descriptor: bytes, info: DeviceInfo) -> PointerLayout:
+    return parse_pointer_layout(descriptor, vid=info.vendor_id, pid=info.product_id)
