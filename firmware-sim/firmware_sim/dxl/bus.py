@@ -1,0 +1,336 @@
+"""A bus of simulated servos: host bytes in, status packets out, in wire order.
+
+Pure code, no I/O, no clock: the transport (``server.py``) passes ``now`` and the baud the host set, and
+puts each :class:`Reply` on the wire after its ``return_delay_s``.
+
+Which instruction gets which answer (e-manual Protocol 2.0, Status Return Level):
+
+- Ping is always answered; Read, Sync Read, Bulk Read and their Fast forms need Status Return Level >= 1;
+  everything else needs level 2. A servo answers only packets to its own ID; packets to its Secondary ID
+  (12) are executed without a reply.
+- Broadcast (0xFE): Ping -> every servo answers, in ID order; Write, Reg Write, Action, Reboot, Clear,
+  Factory Reset (0x01/0x02; 0xFF is ignored on broadcast, firmware >= 42), Sync Write, Bulk Write -> no
+  reply; Read -> nothing.
+- Sync Read / Bulk Read: one status packet per listed servo, in list order; a listed ID nobody has is
+  skipped (the host times out on it). Fast Sync Read / Fast Bulk Read: ONE status packet (ID 0xFE) with
+  every servo's block and running CRCs (``protocol2.encode_fast_status``), returned as a single Reply
+  carrying the first listed servo's ID and Return Delay Time: each later servo appends its block as soon
+  as it has heard the previous one, so return delays do not add up. If a listed servo is missing, the
+  packet stops before its block (its LEN still counts every listed servo, as the first servo wrote it):
+  the host sees a short packet and times out, as on a real bus.
+- A packet with a bad CRC addressed to a servo's own ID is answered with error 3 (CRC Error), under the
+  same Status Return Level rule as the instruction byte it carried; broadcast ones are dropped silently.
+- Servos whose Baud Rate register does not match ``host_baud`` (when given), servos restarting after a
+  Reboot, and servos switched to Protocol 1.0 (register 13) neither see nor answer the packet.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+
+from .control_table import model_spec
+from .protocol2 import (
+    BROADCAST_ID,
+    ErrorNumber,
+    InstructionPacket,
+    PacketParser,
+    encode_fast_status,
+    encode_status,
+)
+from .servo import Servo
+
+_PING = 0x01
+_READ = 0x02
+_WRITE = 0x03
+_REG_WRITE = 0x04
+_ACTION = 0x05
+_FACTORY_RESET = 0x06
+_REBOOT = 0x08
+_CLEAR = 0x10
+_SYNC_READ = 0x82
+_SYNC_WRITE = 0x83
+_FAST_SYNC_READ = 0x8A
+_BULK_READ = 0x92
+_BULK_WRITE = 0x93
+_FAST_BULK_READ = 0x9A
+_READS = frozenset({_READ, _SYNC_READ, _FAST_SYNC_READ, _BULK_READ, _FAST_BULK_READ})
+_CHANGES_IDS = frozenset({_WRITE, _ACTION, _FACTORY_RESET, _SYNC_WRITE, _BULK_WRITE, _REBOOT})
+
+
+@dataclass(frozen=True, slots=True)
+class Reply:
+    servo_id: int
+    data: bytes  # the whole status packet as it goes on the wire (stuffed, with CRC)
+    return_delay_s: float  # this servo's Return Delay Time in seconds (2 us units * register 9)
+
+
+def _level_needed(instruction: int) -> int:
+    if instruction == _PING:
+        return 0
+    return 1 if instruction in _READS else 2
+
+
+class Bus:
+    def __init__(self, servos: Iterable[Servo]) -> None:
+        self._all: list[Servo] = list(servos)
+        self._parser = PacketParser()
+        self._by_id: dict[int, list[Servo]] = {}
+        self._first: dict[int, Servo] = {}
+        self._reindex()
+
+    @classmethod
+    def create(
+        cls,
+        ids: Sequence[int],
+        model: str,
+        models_of: Mapping[int, str] | None = None,
+        baud: int = 57600,
+    ) -> Bus:
+        """Factory-fresh servos with these IDs, all at ``baud`` bps; raises ValueError on bad input."""
+        servos = []
+        seen: set[int] = set()
+        for servo_id in ids:
+            if not 0 <= servo_id <= 252:
+                raise ValueError(f"servo ID {servo_id} is not 0-252")
+            if servo_id in seen:
+                raise ValueError(f"servo ID {servo_id} given twice")
+            seen.add(servo_id)
+            name = (models_of or {}).get(servo_id, model)
+            try:
+                spec = model_spec(name)
+            except KeyError as exc:
+                raise ValueError(str(exc.args[0])) from None
+            index = next((k for k, v in spec.baud_rates.items() if v == baud), None)
+            if index is None:
+                rates = ", ".join(str(v) for v in spec.baud_rates.values())
+                raise ValueError(f"baud {baud} is not a {spec.name} baud rate ({rates})")
+            servos.append(Servo(spec, servo_id=servo_id, baud_index=index))
+        for servo_id in models_of or {}:
+            if servo_id not in seen:
+                raise ValueError(f"model given for ID {servo_id}, which is not on the bus")
+        return cls(servos)
+
+    # ----------------------------------------------------------------- bookkeeping
+    @property
+    def servos(self) -> dict[int, Servo]:
+        """Servos by current ID (if two share an ID, the first added)."""
+        return self._first
+
+    @property
+    def all_servos(self) -> list[Servo]:
+        return list(self._all)
+
+    def add(self, servo: Servo) -> None:
+        self._all.append(servo)
+        self._reindex()
+
+    def _reindex(self) -> None:
+        by_id: dict[int, list[Servo]] = {}
+        for s in sorted(self._all, key=lambda s: s.id):
+            by_id.setdefault(s.id, []).append(s)
+        self._by_id = by_id
+        self._first = {k: v[0] for k, v in by_id.items()}
+
+    def advance(self, now: float) -> None:
+        for s in self._all:
+            s.advance(now)
+
+    # ----------------------------------------------------------------- packets
+    def feed(self, data: bytes, now: float, host_baud: int | None = None) -> list[Reply]:
+        """Bytes from the host; returns the replies in wire order."""
+        packets = self._parser.feed(data, now)
+        if not packets:
+            return []
+        self.advance(now)
+        out: list[Reply] = []
+        for pkt in packets:
+            self._handle(pkt, now, host_baud, out)
+        return out
+
+    def _hears(self, s: Servo, now: float, host_baud: int | None) -> bool:
+        return (host_baud is None or s.baud == host_baud) and s.protocol == 2 and s.listening(now)
+
+    def _handle(self, pkt: InstructionPacket, now: float, host_baud: int | None, out: list[Reply]) -> None:
+        hearing = [s for s in self._all if self._hears(s, now, host_baud)]
+        if not hearing:
+            return
+        target = pkt.servo_id
+        inst = pkt.instruction
+        if not pkt.crc_ok:
+            if target != BROADCAST_ID:
+                for s in hearing:
+                    if s.id == target and s.status_return_level >= _level_needed(inst):
+                        out.append(self._status(s, ErrorNumber.CRC))
+            return
+        if target == BROADCAST_ID:
+            for s in hearing:
+                s.note_instruction(now)
+            self._broadcast(pkt, hearing, now, out)
+        else:
+            for s in hearing:
+                if s.id == target:
+                    s.note_instruction(now)
+                    self._unicast(pkt, s, now, out, reply=True)
+                elif s.secondary_id == target:
+                    s.note_instruction(now)
+                    self._unicast(pkt, s, now, out, reply=False)
+        if inst in _CHANGES_IDS:
+            self._reindex()
+
+    @staticmethod
+    def _status(s: Servo, error: int, params: bytes = b"", servo_id: int | None = None) -> Reply:
+        sid = s.id if servo_id is None else servo_id
+        return Reply(sid, encode_status(sid, s.status_error(error), params), s.return_delay_s)
+
+    def _unicast(self, pkt: InstructionPacket, s: Servo, now: float, out: list[Reply], reply: bool) -> None:
+        inst = pkt.instruction
+        p = pkt.params
+        params = b""
+        reboot = False
+        status_id = s.id
+        if inst == _PING:
+            err: int = ErrorNumber.NONE
+            params = s.ping_params()
+        elif inst == _READ:
+            if len(p) != 4:
+                err = ErrorNumber.DATA_LENGTH
+            else:
+                err, params = s.read(p[0] | p[1] << 8, p[2] | p[3] << 8)
+        elif inst in (_WRITE, _REG_WRITE):
+            if len(p) < 3:
+                err = ErrorNumber.DATA_LENGTH
+            elif inst == _WRITE:
+                err = s.write(p[0] | p[1] << 8, p[2:], now)
+            else:
+                err = s.reg_write(p[0] | p[1] << 8, p[2:])
+        elif inst == _ACTION:
+            err = s.action(now)
+        elif inst == _FACTORY_RESET:
+            if len(p) != 1:
+                err = ErrorNumber.DATA_LENGTH
+            else:
+                err = s.factory_reset(p[0], now)
+                reboot = err == ErrorNumber.NONE
+        elif inst == _REBOOT:
+            err = ErrorNumber.NONE
+            reboot = True
+        elif inst == _CLEAR:
+            err = s.clear(p, now)
+        else:
+            err = ErrorNumber.INSTRUCTION
+        if reply and s.status_return_level >= _level_needed(inst):
+            out.append(self._status(s, err, params, status_id))
+        if reboot:
+            s.reboot(now)
+
+    def _broadcast(self, pkt: InstructionPacket, hearing: list[Servo], now: float, out: list[Reply]) -> None:
+        inst = pkt.instruction
+        p = pkt.params
+        if inst == _PING:
+            for s in hearing:  # already in ID order
+                out.append(self._status(s, ErrorNumber.NONE, s.ping_params()))
+        elif inst == _WRITE:
+            if len(p) >= 3:
+                for s in hearing:
+                    s.write(p[0] | p[1] << 8, p[2:], now)
+        elif inst == _REG_WRITE:
+            if len(p) >= 3:
+                for s in hearing:
+                    s.reg_write(p[0] | p[1] << 8, p[2:])
+        elif inst == _ACTION:
+            for s in hearing:
+                s.action(now)
+        elif inst == _REBOOT:
+            for s in hearing:
+                s.reboot(now)
+        elif inst == _FACTORY_RESET:
+            if len(p) == 1 and p[0] != 0xFF:
+                for s in hearing:
+                    if s.factory_reset(p[0], now) == ErrorNumber.NONE:
+                        s.reboot(now)
+        elif inst == _CLEAR:
+            for s in hearing:
+                s.clear(p, now)
+        elif inst in (_SYNC_READ, _FAST_SYNC_READ):
+            if len(p) >= 5:
+                address = p[0] | p[1] << 8
+                length = p[2] | p[3] << 8
+                requests = [(sid, address, length) for sid in p[4:]]
+                self._group_read(requests, hearing, inst == _FAST_SYNC_READ, out)
+        elif inst in (_BULK_READ, _FAST_BULK_READ):
+            if len(p) >= 5 and len(p) % 5 == 0:
+                requests = []
+                listed: set[int] = set()
+                for i in range(0, len(p), 5):
+                    sid = p[i]
+                    if sid in listed:
+                        continue  # each ID may appear once
+                    listed.add(sid)
+                    requests.append((sid, p[i + 1] | p[i + 2] << 8, p[i + 3] | p[i + 4] << 8))
+                self._group_read(requests, hearing, inst == _FAST_BULK_READ, out)
+        elif inst == _SYNC_WRITE:
+            if len(p) >= 5:
+                address = p[0] | p[1] << 8
+                length = p[2] | p[3] << 8
+                stride = length + 1
+                body = p[4:]
+                if length and len(body) % stride == 0:
+                    by_id = {s.id: s for s in reversed(hearing)}
+                    for i in range(0, len(body), stride):
+                        s2 = by_id.get(body[i])
+                        if s2 is not None:
+                            s2.write(address, body[i + 1 : i + stride], now)
+        elif inst == _BULK_WRITE:
+            by_id = {s.id: s for s in reversed(hearing)}
+            i = 0
+            while i + 5 <= len(p):
+                sid = p[i]
+                address = p[i + 1] | p[i + 2] << 8
+                length = p[i + 3] | p[i + 4] << 8
+                data = p[i + 5 : i + 5 + length]
+                if len(data) != length:
+                    break
+                s3 = by_id.get(sid)
+                if s3 is not None:
+                    s3.write(address, data, now)
+                i += 5 + length
+        # any other instruction on broadcast: no reply
+
+    def _group_read(
+        self,
+        requests: list[tuple[int, int, int]],
+        hearing: list[Servo],
+        fast: bool,
+        out: list[Reply],
+    ) -> None:
+        by_id = {s.id: s for s in reversed(hearing)}
+        if not fast:
+            for sid, address, length in requests:
+                s = by_id.get(sid)
+                if s is None or s.status_return_level < 1:
+                    continue
+                err, data = s.read(address, length)
+                out.append(self._status(s, err, data))
+            return
+        blocks: list[tuple[int, int, bytes]] = []
+        complete = True
+        for sid, address, length in requests:
+            s = by_id.get(sid)
+            if s is None or s.status_return_level < 1:
+                complete = False
+                break
+            err, data = s.read(address, length)
+            if err:
+                data = bytes(length)  # keep the block's size so the host can still frame the packet
+            blocks.append((sid, s.status_error(err), data))
+        if not blocks:
+            return
+        first = by_id[requests[0][0]]
+        if complete:
+            packet = encode_fast_status(blocks)
+        else:
+            full = blocks + [(sid, 0, bytes(length)) for sid, _, length in requests[len(blocks) :]]
+            end = 8 + sum(len(d) + 4 for _, _, d in blocks)
+            packet = encode_fast_status(full)[:end]
+        out.append(Reply(first.id, packet, first.return_delay_s))
