@@ -1,16 +1,172 @@
-"""``firmware-sim dxl``: placeholder until its issue lands."""
+"""``firmware-sim dxl``: a bus of simulated Dynamixel X-series servos on a pseudo-terminal.
+
+Prints exactly one line starting with ``ready`` on stdout once it answers packets, then runs until
+SIGINT/SIGTERM, removes PATH and the control socket, and exits 0. See docs/firmware-sim.md.
+"""
 
 from __future__ import annotations
 
 import argparse
+import logging
+import signal
+import sys
+from types import FrameType
 from typing import Any
+
+from firmware_sim.dxl.control import ControlChannel, ControlCommands
+from firmware_sim.dxl.control_table import model_spec
+from firmware_sim.dxl.pty_link import PtyLink
+from firmware_sim.dxl.server import BusServer, WireFaults, clock_from_zero
+from firmware_sim.dxl.state import EepromStore
+from firmware_sim.errors import SimInputError
+
+log = logging.getLogger(__name__)
+
+MAX_ID = 252
 
 
 def register(sub: argparse._SubParsersAction[Any]) -> None:
-    p = sub.add_parser("dxl", help="(not yet implemented)")
+    p = sub.add_parser(
+        "dxl",
+        help="simulated Dynamixel X-series servos on a pseudo-terminal",
+        description="Simulated Dynamixel X-series servos (Protocol 2.0) behind a pseudo-terminal at PATH.",
+    )
+    p.add_argument("--ids", metavar="ID[,ID...]", help="servo ids on the bus, e.g. 1,2 (required)")
+    p.add_argument("--model", default="XL430-W250", help="model of every servo (default: %(default)s)")
+    p.add_argument("--link", metavar="PATH", help="symlink to create for the pty device (required)")
+    p.add_argument(
+        "--model-of", metavar="ID=MODEL", action="append", default=[], help="model of one servo (repeatable)"
+    )
+    p.add_argument("--baud", default="57600", help="the servos' initial baud rate in bit/s (default: 57600)")
+    p.add_argument(
+        "--wire-timing",
+        action="store_true",
+        help="deliver replies after Return Delay Time + bytes x 10 / baud (the baud the host set)",
+    )
+    p.add_argument("--drop-rate", default="0", metavar="P", help="probability a reply is dropped")
+    p.add_argument("--corrupt-rate", default="0", metavar="P", help="probability a reply is corrupted")
+    p.add_argument("--state", metavar="FILE", help="keep every servo's EEPROM area in FILE across runs")
+    p.add_argument("--control", metavar="SOCKET", help="control socket path (default: PATH.ctl)")
+    p.add_argument("--seed", default=None, help="seed of the fault RNG (default: random)")
     p.set_defaults(func=_run)
 
 
+def parse_ids(text: str | None) -> list[int]:
+    if text is None:
+        raise SimInputError("--ids: required (e.g. --ids 1,2)")
+    ids: list[int] = []
+    for part in text.split(","):
+        part = part.strip()
+        if not part.isdigit() or int(part) > MAX_ID:
+            raise SimInputError(f"--ids: {part!r} in {text!r} is not a servo id (0-{MAX_ID})")
+        if int(part) in ids:
+            raise SimInputError(f"--ids: id {int(part)} is listed twice in {text!r}")
+        ids.append(int(part))
+    return ids
+
+
+def parse_model(text: str, option: str) -> str:
+    try:
+        return model_spec(text).name
+    except KeyError as exc:
+        raise SimInputError(f"{option}: {exc.args[0]}") from None
+
+
+def parse_models_of(items: list[str], ids: list[int]) -> dict[int, str]:
+    out: dict[int, str] = {}
+    for item in items:
+        key, sep, model = item.partition("=")
+        if not sep or not key.strip().isdigit():
+            raise SimInputError(f"--model-of: {item!r} is not ID=MODEL")
+        servo_id = int(key)
+        if servo_id not in ids:
+            raise SimInputError(f"--model-of: id {servo_id} is not in --ids {','.join(map(str, ids))}")
+        out[servo_id] = parse_model(model, "--model-of")
+    return out
+
+
+def parse_rate(text: str, option: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise SimInputError(f"{option}: {text!r} is not a number") from None
+    if not 0.0 <= value <= 1.0:
+        raise SimInputError(f"{option}: {text!r} is outside [0, 1]")
+    return value
+
+
+def parse_baud(text: str, models: list[str]) -> int:
+    try:
+        baud = int(text)
+    except ValueError:
+        raise SimInputError(f"--baud: {text!r} is not a number of bit/s") from None
+    for name in models:
+        rates = sorted(model_spec(name).baud_rates.values())
+        if baud not in rates:
+            raise SimInputError(
+                f"--baud: {name} does not support {baud} (supported: {', '.join(map(str, rates))})"
+            )
+    return baud
+
+
+def parse_seed(text: str | None) -> int | None:
+    if text is None:
+        return None
+    try:
+        return int(text)
+    except ValueError:
+        raise SimInputError(f"--seed: {text!r} is not an integer") from None
+
+
 def _run(args: argparse.Namespace) -> int:
-    print("firmware-sim dxl: not yet implemented")
-    return 1
+    from firmware_sim.dxl.bus import Bus  # the firmware core
+
+    ids = parse_ids(args.ids)
+    if not args.link:
+        raise SimInputError("--link: required (the path the host opens, e.g. /tmp/dxl0)")
+    model = parse_model(args.model, "--model")
+    models_of = parse_models_of(args.model_of, ids)
+    models = {i: models_of.get(i, model) for i in ids}
+    baud = parse_baud(args.baud, sorted(set(models.values())))
+    faults = WireFaults(
+        drop_rate=parse_rate(args.drop_rate, "--drop-rate"),
+        corrupt_rate=parse_rate(args.corrupt_rate, "--corrupt-rate"),
+    )
+    seed = parse_seed(args.seed)
+
+    clock = clock_from_zero()  # the servos power up at t = 0
+    bus = Bus.create(ids, model, models_of=models_of, baud=baud)
+    slots = dict(zip(ids, bus.all_servos, strict=True))  # by the ID given on the command line
+    store = EepromStore(args.state, models) if args.state else None
+    if store is not None:
+        loaded = store.load_into(slots)
+        log.info("state: %d servo EEPROM image(s) loaded from %s", loaded, args.state)
+
+    link = PtyLink(args.link)
+    server = BusServer(
+        bus, link, wire_timing=args.wire_timing, default_baud=baud, faults=faults, seed=seed, clock=clock
+    )
+    control_path = args.control or f"{args.link}.ctl"
+    control = ControlChannel(control_path, server, ControlCommands(server, lambda: bus.servos))
+    if store is not None:
+        server.after_activity.append(lambda: store.save_if_changed(slots))
+
+    def on_signal(signum: int, frame: FrameType | None) -> None:
+        server.stop()
+
+    def on_ready() -> None:
+        id_list = ",".join(map(str, ids))
+        print(f"ready link={link.path} device={link.device} ids={id_list} control={control_path}", flush=True)
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    control.open()
+    try:
+        server.run(on_ready=on_ready)
+    finally:
+        control.close()
+        if store is not None:
+            store.save_if_changed(slots)
+        for s, handler in old.items():
+            signal.signal(s, handler)
+    sys.stdout.flush()
+    return 0

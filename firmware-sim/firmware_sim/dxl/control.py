@@ -39,9 +39,9 @@ _MAX_LINE = 65536
 class ServoControls(Protocol):
     """What the channel needs of a simulated servo (``firmware_sim.dxl.servo.Servo``)."""
 
-    def inject_hardware_error(self, bit: int) -> None: ...
-    def set_input_voltage(self, raw: int) -> None: ...
-    def set_temperature(self, celsius: int) -> None: ...
+    def inject_hardware_error(self, bit: int, now: float | None = None) -> None: ...
+    def set_input_voltage(self, raw: int, now: float | None = None) -> None: ...
+    def set_temperature(self, celsius: int, now: float | None = None) -> None: ...
 
 
 class CommandError(Exception):
@@ -82,9 +82,12 @@ def parse_hex_bytes(text: str) -> bytes:
 
 
 class ControlCommands:
-    """The command set, acting on a server and its servos (called in the server's loop thread)."""
+    """The command set, acting on a server and its servos (called in the server's loop thread).
 
-    def __init__(self, server: BusServer, servos: Mapping[int, ServoControls]) -> None:
+    ``servos`` returns the servos by their current ID (IDs change when the host writes them).
+    """
+
+    def __init__(self, server: BusServer, servos: Callable[[], Mapping[int, ServoControls]]) -> None:
         self.server = server
         self.servos = servos
         self.handlers: dict[str, Callable[[Mapping[str, Any]], dict[str, Any]]] = {
@@ -118,16 +121,17 @@ class ControlCommands:
             return {"ok": False, "error": f"unknown cmd {cmd!r} (known: {known})"}
         try:
             result = handler(req)
-        except CommandError as exc:
+        except (CommandError, ValueError) as exc:  # ValueError: the servo refused the value
             return {"ok": False, "error": str(exc)}
         log.info("control: %s -> %s", dict(req), result)
         return {"ok": True, **result}
 
     def _servo(self, req: Mapping[str, Any]) -> tuple[int, ServoControls]:
         servo_id = _integer(req, "id", 0, 252)
-        if servo_id not in self.servos:
-            raise CommandError(f"{req['cmd']}: no servo with id {servo_id} (ids: {sorted(self.servos)})")
-        return servo_id, self.servos[servo_id]
+        servos = self.servos()
+        if servo_id not in servos:
+            raise CommandError(f"{req['cmd']}: no servo with id {servo_id} (ids: {sorted(servos)})")
+        return servo_id, servos[servo_id]
 
     def _state(self, req: Mapping[str, Any]) -> dict[str, Any]:
         s = self.server
@@ -141,7 +145,7 @@ class ControlCommands:
             "drop_rate": s.faults.drop_rate,
             "corrupt_rate": s.faults.corrupt_rate,
             "delay_s": s.faults.delay_s,
-            "ids": sorted(self.servos),
+            "ids": sorted(self.servos()),
             "stats": s.stats.as_dict(),
             "timing": s.timing_summary(),
         }
@@ -184,19 +188,19 @@ class ControlCommands:
         if kind not in HARDWARE_ERROR_BITS:
             known = ", ".join(HARDWARE_ERROR_BITS)
             raise CommandError(f"hardware_error: field 'kind' must be one of {known}, got {kind!r}")
-        servo.inject_hardware_error(HARDWARE_ERROR_BITS[kind])
+        servo.inject_hardware_error(HARDWARE_ERROR_BITS[kind], now=self.server.clock())
         return {"id": servo_id, "kind": kind, "bit": HARDWARE_ERROR_BITS[kind]}
 
     def _voltage(self, req: Mapping[str, Any]) -> dict[str, Any]:
         servo_id, servo = self._servo(req)
         raw = _integer(req, "raw", 0, 65535)
-        servo.set_input_voltage(raw)
+        servo.set_input_voltage(raw, now=self.server.clock())
         return {"id": servo_id, "raw": raw}
 
     def _temperature(self, req: Mapping[str, Any]) -> dict[str, Any]:
         servo_id, servo = self._servo(req)
-        celsius = _integer(req, "celsius", -40, 255)
-        servo.set_temperature(celsius)
+        celsius = _integer(req, "celsius", 0, 255)
+        servo.set_temperature(celsius, now=self.server.clock())
         return {"id": servo_id, "celsius": celsius}
 
     def _reset_stats(self, req: Mapping[str, Any]) -> dict[str, Any]:

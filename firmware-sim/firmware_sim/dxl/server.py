@@ -87,6 +87,12 @@ class WireStats:
         return dict(self.__dict__)
 
 
+def clock_from_zero() -> Callable[[], float]:
+    """A monotonic clock reading 0.0 now: servos created at t=0 then boot when the simulator starts."""
+    start = time.monotonic()
+    return lambda: time.monotonic() - start
+
+
 def corrupt_reply(data: bytes, rng: random.Random) -> bytes:
     """Flip bits of one byte after the header, ID and length (so the host still frames it, and its CRC
     fails: CRC-16 catches every error within one byte)."""

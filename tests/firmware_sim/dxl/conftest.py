@@ -27,13 +27,13 @@ class FakeServo:
     voltage: list[int] = field(default_factory=list)
     temperature: list[int] = field(default_factory=list)
 
-    def inject_hardware_error(self, bit: int) -> None:
+    def inject_hardware_error(self, bit: int, now: float | None = None) -> None:
         self.hardware_errors.append(bit)
 
-    def set_input_voltage(self, raw: int) -> None:
+    def set_input_voltage(self, raw: int, now: float | None = None) -> None:
         self.voltage.append(raw)
 
-    def set_temperature(self, celsius: int) -> None:
+    def set_temperature(self, celsius: int, now: float | None = None) -> None:
         self.temperature.append(celsius)
 
 
@@ -86,15 +86,15 @@ def start_sim(tmp_path: Path) -> Iterator[SimFactory]:
     """Start a ``BusServer`` (with its control channel) in a thread; stopped and joined at teardown."""
     running: list[RunningSim] = []
 
-    def start(
-        bus: BusLike, servos: Mapping[int, Any] | None = None, name: str = "dxl", **kw: Any
-    ) -> RunningSim:
+    def start(bus: BusLike, name: str = "dxl", **kw: Any) -> RunningSim:
         path = tmp_path / name
         kw.setdefault("faults", WireFaults())
         server = BusServer(bus, PtyLink(path), **kw)
         control_path = tmp_path / f"{name}.ctl"
         channel = ControlChannel(
-            control_path, server, ControlCommands(server, servos or getattr(bus, "servos", {}))
+            control_path,
+            server,
+            ControlCommands(server, lambda: bus.servos),  # type: ignore[attr-defined]
         )
         channel.open()
 

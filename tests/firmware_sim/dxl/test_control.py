@@ -21,7 +21,7 @@ STATUS = bytes.fromhex("ff ff fd 00 01 07 00 55 00 06 04 26 65 5d")
 
 def commands(tmp_path: Path) -> tuple[ControlCommands, ScriptedBus]:
     bus = ScriptedBus()
-    return ControlCommands(BusServer(bus, PtyLink(tmp_path / "dxl")), bus.servos), bus
+    return ControlCommands(BusServer(bus, PtyLink(tmp_path / "dxl")), lambda: bus.servos), bus
 
 
 def test_state_reports_the_link_faults_and_counters(start_sim: SimFactory) -> None:
@@ -199,14 +199,14 @@ def test_a_stale_socket_is_replaced_and_a_regular_file_refused(tmp_path: Path) -
     stale = tmp_path / "stale.ctl"
     with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as s:
         s.bind(str(stale))  # left behind by a killed simulator
-    channel = ControlChannel(stale, server, ControlCommands(server, {}))
+    channel = ControlChannel(stale, server, ControlCommands(server, dict))
     channel.open()
     channel.close()
     assert not stale.exists()
     regular = tmp_path / "file.ctl"
     regular.write_text("x")
     with pytest.raises(SimInputError) as err:
-        ControlChannel(regular, server, ControlCommands(server, {})).open()
+        ControlChannel(regular, server, ControlCommands(server, dict)).open()
     assert str(err.value) == f"{regular}: exists and is not a socket; refusing to replace it"
 
 
