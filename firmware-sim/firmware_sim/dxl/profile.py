@@ -110,8 +110,7 @@ class Profile:
         if dt <= 0.0:
             s0 = segs[0]
             return s0.position, s0.velocity
-        i = bisect_right(self._starts, dt) - 1
-        s = segs[i]
+        s = segs[-1] if t >= self.end_time else segs[bisect_right(self._starts, dt) - 1]
         tau = dt - s.start
         return (
             s.position + s.velocity * tau + 0.5 * s.acceleration * tau * tau,
