@@ -12,7 +12,9 @@ Register mapping (``_includes/en/dxl/control_table_homingoffset.md``, ``control_
 "Present Position(132) = Actual Position + Homing Offset(20)"; with Drive Mode bit 0 (reverse) the
 direction of Goal/Present Position is inverted, and "the sign of Homing Offset value will not be
 reversed". So ``present = dir * actual + homing_offset`` with ``dir = -1`` in reverse mode, and the same
-``dir`` flips velocities.
+``dir`` flips velocities (Present Velocity keeps the sign of the change of Present Position). "In case of
+the Position Control Mode (Joint Mode) that rotates less than 360 degrees, any invalid Homing Offset(20)
+values will be ignored (valid range : -1,024 ~ 1,024)": in mode 3 an offset outside that range counts as 0.
 
 Multi-turn (``control_table_opmode_note.md``): Present Position is a continuous int32 "when Torque is
 turned off regardless of Operating Mode(11)", and is reset "to an absolute position value within one full
@@ -53,7 +55,11 @@ log = logging.getLogger(__name__)
 VELOCITY_MODE = 1
 POSITION_MODE = 3
 EXTENDED_POSITION_MODE = 4
-_POSITION_MODES = (POSITION_MODE, EXTENDED_POSITION_MODE)
+CURRENT_BASED_POSITION_MODE = 5  # multi-turn like mode 4; current limiting is not modelled
+_POSITION_MODES = (POSITION_MODE, EXTENDED_POSITION_MODE, CURRENT_BASED_POSITION_MODE)
+
+#: "valid range : -1,024 ~ 1,024" of Homing Offset(20) in Position Control Mode.
+HOMING_OFFSET_POSITION_MODE_MAX = 1024
 
 IN_POSITION = 0x01
 PROFILE_ONGOING = 0x02
@@ -64,7 +70,7 @@ FOLLOWING_ERROR = 0x08
 class MotionSettings:
     """The control-table items the motion model reads (raw register values)."""
 
-    operating_mode: int  # 1 velocity, 3 position, 4 extended position
+    operating_mode: int  # 1 velocity, 3 position, 4 extended position (5 current-based position: as 4)
     time_based: bool  # Drive Mode bit 2
     reverse: bool  # Drive Mode bit 0
     profile_acceleration: int  # raw register value (unit 214.577 rev/min^2, or ms when time_based)
@@ -90,6 +96,16 @@ class MotorState:
 
 def _wrap32(value: int) -> int:
     return (value + 0x8000_0000) % 0x1_0000_0000 - 0x8000_0000
+
+
+def _offset(settings: MotionSettings) -> int:
+    """Homing Offset(20) as applied: ignored in Position Control Mode outside -1024..1024."""
+    off = settings.homing_offset
+    if settings.operating_mode == POSITION_MODE and not -HOMING_OFFSET_POSITION_MODE_MAX <= off <= (
+        HOMING_OFFSET_POSITION_MODE_MAX
+    ):
+        return 0
+    return off
 
 
 def _round(x: float) -> int:
@@ -138,7 +154,7 @@ class Motor:
             return
         p, v = self._motion.sample(now)
         sign = -1.0 if settings.reverse else 1.0
-        target = sign * (goal - settings.homing_offset)
+        target = sign * (goal - _offset(settings))
         step = settings.profile_velocity == 0
         if step:
             self._trajectory = plan_step(now, target)
@@ -206,7 +222,7 @@ class Motor:
         self._apply_pending(settings, now)
         p, v = self._motion.sample(now)
         sign = -1 if settings.reverse else 1
-        offset = settings.homing_offset
+        offset = _offset(settings)
         present = _wrap32(_round(sign * p + offset))
         velocity = _round(sign * v / self._vel_unit)
         if not self._torque:
@@ -261,6 +277,7 @@ class Motor:
 
 
 __all__ = [
+    "CURRENT_BASED_POSITION_MODE",
     "EXTENDED_POSITION_MODE",
     "FOLLOWING_ERROR",
     "IN_POSITION",

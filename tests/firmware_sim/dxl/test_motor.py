@@ -224,6 +224,18 @@ def test_homing_offset_is_added_to_present_position() -> None:
     assert m.sample(10.0, cfg(homing_offset=0)).present_position == 4000  # the shaft is at 4000
 
 
+def test_homing_offset_outside_1024_is_ignored_in_position_mode_only() -> None:
+    m = Motor()
+    assert m.sample(0.0, cfg(homing_offset=1024)).present_position == 2048 + 1024
+    assert m.sample(0.0, cfg(homing_offset=1025)).present_position == 2048
+    assert m.sample(0.0, cfg(homing_offset=-1025)).present_position == 2048
+    ext = cfg(operating_mode=EXTENDED_POSITION_MODE, homing_offset=5000)
+    assert m.sample(0.0, ext).present_position == 2048 + 5000
+    m.set_torque(True, 0.0)
+    m.command_position(100, cfg(homing_offset=3000), 0.0)
+    assert m.sample(10.0, cfg(homing_offset=3000)).present_position == 100
+
+
 def test_reverse_flips_direction_and_not_the_offset_sign() -> None:
     m = Motor(initial_raw_position=1000.0)
     rev = cfg(reverse=True, homing_offset=10)
