@@ -179,16 +179,20 @@ class Bus:
             self._reindex()
 
     @staticmethod
-    def _status(s: Servo, error: int, params: bytes = b"", servo_id: int | None = None) -> Reply:
+    def _status(
+        s: Servo, error: int, params: bytes = b"", servo_id: int | None = None, delay: float | None = None
+    ) -> Reply:
         sid = s.id if servo_id is None else servo_id
-        return Reply(sid, encode_status(sid, s.status_error(error), params), s.return_delay_s)
+        rdt = s.return_delay_s if delay is None else delay
+        return Reply(sid, encode_status(sid, s.status_error(error), params), rdt)
 
     def _unicast(self, pkt: InstructionPacket, s: Servo, now: float, out: list[Reply], reply: bool) -> None:
         inst = pkt.instruction
         p = pkt.params
         params = b""
         reboot = False
-        status_id = s.id
+        status_id = s.id  # the status goes out under the ID (and delay) the packet was addressed to
+        delay = s.return_delay_s
         if inst == _PING:
             err: int = ErrorNumber.NONE
             params = s.ping_params()
@@ -220,7 +224,7 @@ class Bus:
         else:
             err = ErrorNumber.INSTRUCTION
         if reply and s.status_return_level >= _level_needed(inst):
-            out.append(self._status(s, err, params, status_id))
+            out.append(self._status(s, err, params, status_id, delay))
         if reboot:
             s.reboot(now)
 
