@@ -251,6 +251,27 @@ def test_reverse_flips_direction_and_not_the_offset_sign() -> None:
     assert m.sample(10.0, cfg()).present_position == normal_before - 394  # the shaft turned the other way
 
 
+def test_reverse_in_velocity_mode_keeps_the_register_sign() -> None:
+    m = Motor()
+    rev = cfg(operating_mode=VELOCITY_MODE, reverse=True, profile_acceleration=0)
+    m.set_torque(True, 0.0)
+    m.command_velocity(64, rev, 0.0)  # 64 units = 1000 pulses/s
+    st_ = m.sample(1.0, rev)
+    assert st_.present_velocity == 64 and st_.present_position == 2048 + 1000
+    m.set_torque(False, 1.0)
+    normal = dataclasses.replace(rev, reverse=False)
+    assert m.sample(1.0, normal).present_position == -2048 - 1000  # the shaft turned backwards
+
+
+def test_current_based_position_mode_is_a_multi_turn_position_mode() -> None:
+    m, s = Motor(), cfg(operating_mode=5, profile_velocity=1000, profile_acceleration=200)
+    m.set_torque(True, 0.0)
+    m.command_position(10_000, s, 0.0)
+    assert m.sample(0.2, s).moving_status & PROFILE_ONGOING
+    done = m.sample(5.0, s)
+    assert done.present_position == 10_000 and done.moving_status == 0x30 | IN_POSITION
+
+
 def test_torque_off_mid_move_stops_the_shaft() -> None:
     m, s = Motor(), cfg()
     m.set_torque(True, 0.0)

@@ -166,6 +166,17 @@ def test_replan_while_moving_away_brakes_then_returns() -> None:
     assert min(p.sample(k * 0.01)[0] for k in range(200)) == pytest.approx(-125.0, abs=1e-3)
 
 
+def test_override_faster_than_the_new_profile_velocity_slows_down_to_it() -> None:
+    vp, a = 100 * VU, 10 * AU
+    p = plan_velocity_based(0.0, 0.0, 300 * VU, 100_000.0, vp, a)
+    assert p.kind is ProfileType.TRAPEZOID
+    t_slow = (300 - 100) * VU / a  # = 64 * 200 / 10 ms
+    assert t_slow == pytest.approx(1.28)
+    assert p.sample(0.64)[1] == pytest.approx(200 * VU)
+    assert p.sample(t_slow + 1.0)[1] == pytest.approx(vp)
+    assert p.sample(p.end_time) == (100_000.0, 0.0)
+
+
 def test_time_based_replan_with_initial_velocity() -> None:
     p = plan_time_based(2.0, 100.0, 800.0, 1100.0, 1.0, 0.25)
     assert p.sample(2.0) == (100.0, 800.0)
