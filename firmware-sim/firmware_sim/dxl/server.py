@@ -340,9 +340,9 @@ class BusServer:
             t = self.clock()
             while t < deadline:  # at most SPIN_MARGIN_S of spinning
                 t = self.clock()
-            self._send_now(data)
             if self.wire_timing:
                 self.lateness.append(t - deadline)
+            self._send_now(data)
 
     def _send_now(self, data: bytes) -> None:
         if not self._link_up:

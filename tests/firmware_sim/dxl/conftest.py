@@ -116,3 +116,47 @@ def start_sim(tmp_path: Path) -> Iterator[SimFactory]:
         sim.server.stop()
         sim.thread.join(5.0)
         assert not sim.thread.is_alive(), "simulator thread did not stop"
+
+
+@dataclass
+class SdkRig:
+    """A real Bus served in a thread, and the real dynamixel-sdk on the pty's PATH."""
+
+    sim: RunningSim
+    bus: Any  # firmware_sim.dxl.bus.Bus
+    port: Any  # dynamixel_sdk.PortHandler
+    packet: Any  # dynamixel_sdk.Protocol2PacketHandler
+
+
+@pytest.fixture
+def make_rig(start_sim: SimFactory) -> Iterator[Callable[..., SdkRig]]:
+    """``make_rig(ids=(1, 2), models_of={2: "XM430-W350"}, baud=57600, **server_options)``."""
+    import dynamixel_sdk
+    from firmware_sim.dxl.bus import Bus
+    from firmware_sim.dxl.server import clock_from_zero
+
+    ports: list[Any] = []
+
+    def make(
+        ids: Sequence[int] = (1, 2),
+        models_of: Mapping[int, str] | None = None,
+        baud: int = 57600,
+        name: str = "dxl",
+        **kw: Any,
+    ) -> SdkRig:
+        clock = clock_from_zero()
+        models = {2: "XM430-W350"} if models_of is None else models_of
+        bus = Bus.create(
+            list(ids), "XL430-W250", models_of={i: m for i, m in models.items() if i in ids}, baud=baud
+        )
+        sim = start_sim(bus, name=name, clock=clock, **kw)
+        port = dynamixel_sdk.PortHandler(str(sim.path))
+        assert port.openPort()
+        assert port.setBaudRate(baud)
+        ports.append(port)
+        return SdkRig(sim, bus, port, dynamixel_sdk.PacketHandler(2.0))
+
+    yield make
+    for port in ports:
+        if port.is_open:
+            port.closePort()
