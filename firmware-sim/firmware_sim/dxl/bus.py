@@ -77,6 +77,7 @@ class Bus:
         self._parser = PacketParser()
         self._by_id: dict[int, list[Servo]] = {}
         self._first: dict[int, Servo] = {}
+        self._ordered: list[Servo] = []
         self._reindex()
 
     @classmethod
@@ -127,7 +128,8 @@ class Bus:
 
     def _reindex(self) -> None:
         by_id: dict[int, list[Servo]] = {}
-        for s in sorted(self._all, key=lambda s: s.id):
+        self._ordered = sorted(self._all, key=lambda s: s.id)
+        for s in self._ordered:
             by_id.setdefault(s.id, []).append(s)
         self._by_id = by_id
         self._first = {k: v[0] for k, v in by_id.items()}
@@ -152,7 +154,7 @@ class Bus:
         return (host_baud is None or s.baud == host_baud) and s.protocol == 2 and s.listening(now)
 
     def _handle(self, pkt: InstructionPacket, now: float, host_baud: int | None, out: list[Reply]) -> None:
-        hearing = [s for s in self._all if self._hears(s, now, host_baud)]
+        hearing = [s for s in self._ordered if self._hears(s, now, host_baud)]
         if not hearing:
             return
         target = pkt.servo_id

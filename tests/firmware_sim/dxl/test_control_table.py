@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import dynamixel_easy_sdk
+import dynamixel_sdk
 import pytest
 from firmware_sim.dxl.control_table import (
     MODELS,
@@ -17,7 +17,8 @@ from firmware_sim.dxl.control_table import (
     model_spec,
 )
 
-SDK_TABLES = Path(dynamixel_easy_sdk.__file__).parent / "control_table"
+# the address lists shipped in the dynamixel-sdk 4.1 wheel (package dynamixel_easy_sdk, next to dynamixel_sdk)
+SDK_TABLES = Path(dynamixel_sdk.__file__).parent.parent / "dynamixel_easy_sdk" / "control_table"
 # The X330 layout changed with firmware 52 (20 indirect items, data at 208; before: 28, data at 224); the
 # simulated XC330 runs firmware 52, like the current e-manual page.
 SDK_FILE = {
