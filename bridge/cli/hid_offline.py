@@ -92,9 +92,8 @@ def load_layout(path: str, quirks: str | None) -> PointerLayout:
     try:
         return parse_pointer_layout(src.data, vid=vid, pid=pid)
     except DescriptorError as exc:
-        if exc.offset is not None:
-            raise InputError(f"{src.where(exc.offset)}: {exc}") from exc
-        raise InputError(f"{src.name}: {exc}") from exc
+        where = src.where(exc.offset) if exc.offset is not None else src.name
+        raise InputError(f"{where}: {exc}") from exc
 
 
 def _run_decode(args: argparse.Namespace) -> int:

@@ -35,11 +35,11 @@ class DescriptorSource:
     lines: tuple[int, ...] | None  # lines[i] = 1-based line of byte i; None for binary files
 
     def where(self, byte_offset: int) -> str:
-        """``file:line`` (text) or ``file:byte N`` (binary) of a descriptor byte offset."""
-        if self.lines is not None and self.lines:
-            line = self.lines[min(byte_offset, len(self.lines) - 1)]
+        """``file:line`` of a descriptor byte offset for text files; just ``file`` for binary ones."""
+        if self.lines:
+            line = self.lines[min(max(byte_offset, 0), len(self.lines) - 1)]
             return f"{self.name}:{line}"
-        return f"{self.name}: byte {byte_offset}"
+        return self.name
 
 
 def _as_text(raw: bytes) -> str | None:
