@@ -60,6 +60,10 @@ VecIn: TypeAlias = Sequence[float]
 #: :func:`from_matrix4`, a zero translation column.
 HOMOGENEOUS_TOL = 1e-12
 
+# below _TINY a vector part is scaled by _HUGE_POW2 (exactly) before it is divided by its norm
+_TINY = 1e-290
+_HUGE_POW2 = 2.0**600
+
 _sqrt = math.sqrt
 _atan2 = math.atan2
 _sin = math.sin
@@ -91,6 +95,12 @@ def _mat_batch(m: Array | MatIn, n: int) -> Array:
     return a
 
 
+def _norm3(V: Array) -> Array:
+    # hypot, not sqrt(sum of squares): no underflow for components below 1e-154
+    result: Array = np.hypot(np.hypot(V[..., 0], V[..., 1]), V[..., 2])
+    return result
+
+
 def _unit_axis(axis: VecIn) -> Vec3:
     x, y, z = axis
     n = math.hypot(x, y, z)
@@ -100,7 +110,7 @@ def _unit_axis(axis: VecIn) -> Vec3:
 
 
 def _unit_axis_batch(A: Array) -> Array:
-    N = np.sqrt(np.einsum("...i,...i->...", A, A))
+    N = _norm3(A)
     if not np.all((N > 0.0) & np.isfinite(N)):
         raise ValueError("rotation axis must be a non-zero finite vector (batch)")
     result: Array = A / N[..., None]
@@ -120,8 +130,12 @@ def to_matrix(q: Array | QuatIn) -> Mat3 | Array:
     if not isinstance(q, np.ndarray):
         w, x, y, z = q
         n2 = w * w + x * x + y * y + z * z
-        if not (n2 > 0.0):
-            raise ValueError(f"the zero quaternion {tuple(q)!r} is no rotation")
+        if not (1e-200 < n2 < 1e200):  # rescale first: the squares would under- or overflow
+            n = math.hypot(w, x, y, z)
+            if not (n > 0.0) or n == math.inf:
+                raise ValueError(f"the quaternion {tuple(q)!r} is no rotation")
+            w, x, y, z = w / n, x / n, y / n, z / n
+            n2 = w * w + x * x + y * y + z * z
         s = 2.0 / n2
         xs, ys, zs = x * s, y * s, z * s
         wx, wy, wz = w * xs, w * ys, w * zs
@@ -136,10 +150,11 @@ def to_matrix(q: Array | QuatIn) -> Mat3 | Array:
 
 
 def _to_matrix_batch(Q: Array) -> Array:
-    N2 = np.einsum("...i,...i->...", Q, Q)
-    if not np.all(N2 > 0.0):
-        raise ValueError("the zero quaternion is no rotation (batch)")
-    S = 2.0 / N2
+    N = np.hypot(np.hypot(Q[..., 0], Q[..., 1]), np.hypot(Q[..., 2], Q[..., 3]))
+    if not np.all((N > 0.0) & np.isfinite(N)):
+        raise ValueError("a zero or non-finite quaternion in the batch is no rotation")
+    Q = Q / N[..., None]
+    S = 2.0 / np.einsum("...i,...i->...", Q, Q)
     w, x, y, z = Q[..., 0], Q[..., 1], Q[..., 2], Q[..., 3]
     xs, ys, zs = x * S, y * S, z * S
     wx, wy, wz = w * xs, w * ys, w * zs
@@ -380,13 +395,23 @@ def to_axis_angle(q: Array | QuatIn) -> tuple[Vec3, float] | tuple[Array, Array]
         if r == 0.0:
             return (1.0, 0.0, 0.0), 0.0
         cw, cx, cy, cz = canonical((w, x, y, z))
-        return (cx / r, cy / r, cz / r), 2.0 * _atan2(r, cw)
+        theta = 2.0 * _atan2(r, cw)
+        if r < _TINY:  # subnormal range: scale up exactly (a power of two) before dividing
+            cx, cy, cz = cx * _HUGE_POW2, cy * _HUGE_POW2, cz * _HUGE_POW2
+            r = math.hypot(cx, cy, cz)
+        return (cx / r, cy / r, cz / r), theta
     Q = _canonical_nonzero(_quat_batch(q))
     V = Q[..., 1:]
-    R = np.sqrt(np.einsum("...i,...i->...", V, V))
-    has_axis = R > 0.0
-    axis = np.where(has_axis[..., None], V / np.where(has_axis, R, 1.0)[..., None], np.array([1.0, 0.0, 0.0]))
+    R = _norm3(V)
     angle: Array = 2.0 * np.arctan2(R, Q[..., 0])
+    tiny = R < _TINY
+    if np.any(tiny):  # subnormal range: scale up exactly (a power of two) before dividing
+        V = np.where(tiny[..., None], V * _HUGE_POW2, V)
+        R = _norm3(V)
+    has_axis = R > 0.0
+    axis: Array = np.where(
+        has_axis[..., None], V / np.where(has_axis, R, 1.0)[..., None], np.array([1.0, 0.0, 0.0])
+    )
     return axis, angle
 
 
@@ -498,7 +523,7 @@ def from_rotvec(v: Array | VecIn) -> Quat | Array:
         s = _sin(0.5 * theta) / theta if theta > 0.0 else 0.5
         return (_cos(0.5 * theta), s * x, s * y, s * z)
     V = _vec_batch(v, "rotation vectors")
-    TH = np.sqrt(np.einsum("...i,...i->...", V, V))
+    TH = _norm3(V)
     nz = TH > 0.0
     S = np.where(nz, np.sin(0.5 * TH) / np.where(nz, TH, 1.0), 0.5)
     return np.concatenate((np.cos(0.5 * TH)[..., None], S[..., None] * V), axis=-1)
@@ -518,12 +543,12 @@ def to_rotvec(q: Array | QuatIn) -> Vec3 | Array:
                 raise ValueError(f"the zero quaternion {tuple(q)!r} is no rotation")
             return (0.0, 0.0, 0.0)
         cw, cx, cy, cz = canonical((w, x, y, z))
-        k = 2.0 * _atan2(r, cw) / r
-        return (k * cx, k * cy, k * cz)
+        angle = 2.0 * _atan2(r, cw)
+        return (angle * (cx / r), angle * (cy / r), angle * (cz / r))
     Q = _canonical_nonzero(_quat_batch(q))
     V = Q[..., 1:]
-    R = np.sqrt(np.einsum("...i,...i->...", V, V))
+    R = _norm3(V)
     nz = R > 0.0
-    K = np.where(nz, 2.0 * np.arctan2(R, Q[..., 0]) / np.where(nz, R, 1.0), 0.0)
-    result: Array = K[..., None] * V
+    U = V / np.where(nz, R, 1.0)[..., None]
+    result: Array = (2.0 * np.arctan2(R, Q[..., 0]))[..., None] * U
     return result
