@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .layout import PointerLayout, ReportLayout
+from .layout import ButtonPlan, PointerLayout, ReportLayout
 
 __all__ = [
     "NotPointerReportError",
@@ -106,29 +106,8 @@ def find_report(layout: PointerLayout, report: bytes) -> ReportLayout:
     return rl
 
 
-def decode(layout: PointerLayout, report: bytes) -> PointerEvent:
-    """Decode one input report (bytes as read from hidraw, report ID first when the device has IDs).
-
-    Raises :class:`UnknownReportError`, :class:`ReportLengthError` or :class:`NotPointerReportError`.
-    """
-    reports = layout.reports
-    if layout.numbered:
-        rl = reports.get(report[0]) if report else None
-        if rl is None or len(report) != rl.length:
-            find_report(layout, report)  # raises the precise error
-            raise AssertionError("unreachable")  # pragma: no cover
-    else:
-        rl = reports[None]
-        if len(report) != rl.length:
-            find_report(layout, report)
-            raise AssertionError("unreachable")  # pragma: no cover
-    v = int.from_bytes(report, "little")
-    x, y, w, h = rl.axes
-    dx = (((v >> x.shift) & x.mask) ^ x.sign) - x.sign if x is not None else 0
-    dy = (((v >> y.shift) & y.mask) ^ y.sign) - y.sign if y is not None else 0
-    wheel = (((v >> w.shift) & w.mask) ^ w.sign) - w.sign if w is not None else 0
-    hwheel = (((v >> h.shift) & h.mask) ^ h.sign) - h.sign if h is not None else 0
-    bp = rl.buttons
+def _extra_buttons(v: int, bp: ButtonPlan) -> int:
+    """Buttons beyond the first run: further runs, repeated-usage bits, Button-page arrays."""
     buttons = 0
     for shift, mask, out in bp.runs:
         buttons |= ((v >> shift) & mask) << out
@@ -149,4 +128,29 @@ def decode(layout: PointerLayout, report: bytes) -> PointerEvent:
                         buttons |= 1 << (number - 1)
                     break
                 index -= span
-    return PointerEvent(rl.report_id, dx, dy, wheel, hwheel, buttons)
+    return buttons
+
+
+def decode(layout: PointerLayout, report: bytes) -> PointerEvent:
+    """Decode one input report (bytes as read from hidraw, report ID first when the device has IDs).
+
+    Raises :class:`UnknownReportError`, :class:`ReportLengthError` or :class:`NotPointerReportError`.
+    """
+    plan = layout.plans.get(report[0] if layout.numbered and report else None)
+    if plan is None or len(report) != plan[1]:
+        find_report(layout, report)  # raises the precise error
+        raise AssertionError("unreachable")  # pragma: no cover
+    v = int.from_bytes(report, "little")
+    xs, xm, xg, ys, ym, yg, ws, wm, wg, hs, hm, hg = plan[2]
+    bs, bm, bo = plan[3]
+    buttons = ((v >> bs) & bm) << bo
+    if plan[4] is not None:
+        buttons |= _extra_buttons(v, plan[4])
+    return PointerEvent(
+        plan[0],
+        (((v >> xs) & xm) ^ xg) - xg,
+        (((v >> ys) & ym) ^ yg) - yg,
+        (((v >> ws) & wm) ^ wg) - wg,
+        (((v >> hs) & hm) ^ hg) - hg,
+        buttons,
+    )

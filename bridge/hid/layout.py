@@ -44,6 +44,7 @@ __all__ = [
     "WHEEL",
     "AxisPlan",
     "ButtonPlan",
+    "DecodePlan",
     "LayoutField",
     "NoPointerCollectionError",
     "PointerLayout",
@@ -136,6 +137,32 @@ class ButtonPlan:
     arrays: tuple[tuple[int, int, int, int, tuple[tuple[int, int], ...]], ...]
 
 
+# (report_id, length, (x_shift, x_mask, x_sign, y_..., wheel_..., hwheel_...), (shift, mask, out) of the
+# first button run, the ButtonPlan when there is more than that one run (else None)).
+DecodePlan = tuple[
+    int | None,
+    int,
+    tuple[int, int, int, int, int, int, int, int, int, int, int, int],
+    tuple[int, int, int],
+    ButtonPlan | None,
+]
+
+
+def _decode_plan(
+    report_id: int | None, length: int, axes: tuple[AxisPlan | None, ...], buttons: ButtonPlan
+) -> DecodePlan:
+    flat: list[int] = []
+    for a in axes:
+        flat.extend((a.shift, a.mask, a.sign) if a is not None else (0, 0, 0))  # mask 0 decodes to 0
+    first = buttons.runs[0] if buttons.runs else (0, 0, 0)
+    rest = buttons.runs[1:] if buttons.runs else ()
+    extra = (
+        ButtonPlan(rest, buttons.any_of, buttons.arrays) if rest or buttons.any_of or buttons.arrays else None
+    )
+    x0, x1, x2, y0, y1, y2, w0, w1, w2, h0, h1, h2 = flat
+    return (report_id, length, (x0, x1, x2, y0, y1, y2, w0, w1, w2, h0, h1, h2), first, extra)
+
+
 @dataclass(frozen=True)
 class ReportLayout:
     """Pointer controls of one input report."""
@@ -147,6 +174,7 @@ class ReportLayout:
     ignored: tuple[tuple[int, int, int], ...]  # (usage, bit_offset, size) of data controls not used
     axes: tuple[AxisPlan | None, AxisPlan | None, AxisPlan | None, AxisPlan | None]  # x, y, wheel, hwheel
     buttons: ButtonPlan
+    plan: DecodePlan  # the same, flattened for decode()
 
     def axis(self, role: str) -> LayoutField | None:
         for f in self.fields:
@@ -225,6 +253,7 @@ class PointerLayout:
     hwheel_multiplier: int
     quirks: tuple[str, ...]  # names of the quirks applied
     descriptor_size: int
+    plans: Mapping[int | None, DecodePlan]  # ReportLayout.plan by report ID, for decode()
 
     @property
     def primary(self) -> ReportLayout:
@@ -436,6 +465,7 @@ def build_pointer_layout(
         by_role = {lf.role: lf for lf in fields if lf.role != "button"}
         axes = tuple(_axis_plan(by_role[a]) if a in by_role else None for a in AXES)
         length = rd.report_length(ReportKind.INPUT, rid)
+        button_plan = _button_plan(fields, arrays)
         reports[rid] = ReportLayout(
             report_id=rid,
             length=length,
@@ -443,7 +473,8 @@ def build_pointer_layout(
             padding=tuple(padding),
             ignored=tuple(ignored),
             axes=(axes[0], axes[1], axes[2], axes[3]),
-            buttons=_button_plan(fields, arrays),
+            buttons=button_plan,
+            plan=_decode_plan(rid, length, axes, button_plan),
         )
 
     other = {
@@ -494,6 +525,7 @@ def build_pointer_layout(
         hwheel_multiplier=wheel_mult["hwheel"],
         quirks=quirk_names,
         descriptor_size=rd.size,
+        plans={rid: r.plan for rid, r in reports.items()},
     )
 
 
