@@ -1,7 +1,7 @@
 """The simulator's event loop: host bytes from the pty into the bus, its replies back onto the pty.
 
 One thread does everything (pty, control socket, timers), so the bus and the fault settings are only
-touched from that thread. Waiting is ``epoll`` with a timeout (no busy-waiting while idle); the one
+touched from that thread. Waiting is ``select`` with a timeout (no busy-waiting while idle); the one
 exception is the last few hundred microseconds before a timed reply under ``wire_timing``, which are
 spun so the reply leaves within a few microseconds of its deadline.
 
@@ -40,8 +40,10 @@ from firmware_sim.dxl.pty_link import PtyLink
 
 log = logging.getLogger(__name__)
 
-#: How long before a timed reply's deadline the loop stops sleeping and spins.
-SPIN_MARGIN_S = 0.0004
+#: How long before a timed reply's deadline the loop stops sleeping and spins: a wake-up from select can
+#: come several hundred microseconds late on a loaded machine; the spin costs CPU only while a timed
+#: reply is due.
+SPIN_MARGIN_S = 0.001
 #: Status packets are at least this long; corruption flips a byte at or after this index (the ERR byte).
 _FIRST_CORRUPTIBLE = 8
 
@@ -135,7 +137,8 @@ class BusServer:
         self.ready = threading.Event()
         #: hooks run in the loop thread after each batch of host bytes and each ``advance`` (persistence)
         self.after_activity: list[Callable[[], object]] = []
-        self._sel = selectors.DefaultSelector()
+        # select(2), not epoll: epoll_wait's timeout is whole milliseconds, select's is microseconds
+        self._sel: selectors.BaseSelector = selectors.SelectSelector()
         self._wake_r, self._wake_w = os.pipe()
         os.set_blocking(self._wake_r, False)
         os.set_blocking(self._wake_w, False)
