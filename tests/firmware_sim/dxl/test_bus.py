@@ -17,6 +17,8 @@ from firmware_sim.dxl.protocol2 import (
     encode_instruction,
 )
 from firmware_sim.dxl.servo import HardwareError, Servo
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 
 def h(text: str) -> bytes:
@@ -401,3 +403,64 @@ def test_bus_of_servo_objects_and_eeprom_state() -> None:
     bus = Bus([Servo(XL430_W250, servo_id=4, eeprom=s.eeprom_bytes())])
     [r] = bus.feed(encode_instruction(4, 1), 0.0)
     assert r.return_delay_s == 0.0
+
+
+# ------------------------------------------------------------------ robustness
+_ADDRESSES = [7, 8, 9, 10, 11, 12, 13, 20, 63, 64, 65, 68, 98, 100, 104, 108, 116, 132, 168, 224, 660, 661]
+_INSTRUCTIONS = [
+    0x01,
+    0x02,
+    0x03,
+    0x04,
+    0x05,
+    0x06,
+    0x08,
+    0x10,
+    0x20,
+    0x55,
+    0x82,
+    0x83,
+    0x8A,
+    0x92,
+    0x93,
+    0x9A,
+    0x77,
+]
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.sampled_from([0, 1, 2, 3, 0xFE]),
+            st.sampled_from(_INSTRUCTIONS),
+            st.one_of(
+                st.binary(max_size=24),
+                st.tuples(st.sampled_from(_ADDRESSES), st.binary(max_size=12)).map(
+                    lambda t: t[0].to_bytes(2, "little") + t[1]
+                ),
+            ),
+            st.booleans(),
+        ),
+        max_size=12,
+    ),
+    st.binary(max_size=16),
+)
+def test_any_packet_sequence_is_handled_without_raising(
+    packets: list[tuple[int, int, bytes, bool]], garbage: bytes
+) -> None:
+    bus = Bus.create([1, 2], "XM430-W350")
+    now = 0.0
+    for sid, inst, params, corrupt in packets:
+        data = bytearray(encode_instruction(sid, inst, params))
+        if corrupt:
+            data[-1] ^= 0x5A
+        now += 0.003
+        for r in bus.feed(garbage + bytes(data), now):
+            if r.data[4] == 0xFE:
+                continue  # a fast read reply: checked in its own tests
+            status = decode_status(r.data)  # every reply is a well-formed status packet
+            assert status.servo_id == r.servo_id
+        bus.advance(now + 0.001)
+    for s in bus.all_servos:
+        assert len(s.mem) == s.spec.table_size

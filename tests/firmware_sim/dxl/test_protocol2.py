@@ -221,3 +221,32 @@ def test_fast_status_bad_block_crc_is_reported() -> None:
     pkt[-2:] = fixed.to_bytes(2, "little")
     with pytest.raises(PacketError, match="running CRC of block at byte 8"):
         decode_fast_status(bytes(pkt), [2, 2])
+
+
+_packets = st.lists(
+    st.tuples(
+        st.integers(0, 252) | st.just(0xFE), st.sampled_from([1, 2, 3, 0x82, 0x92]), st.binary(max_size=30)
+    ),
+    min_size=1,
+    max_size=6,
+)
+
+
+@settings(max_examples=150)
+@given(
+    _packets,
+    st.lists(st.binary(max_size=8).filter(lambda b: 0xFF not in b), min_size=7, max_size=7),
+    st.data(),
+)
+def test_parser_finds_every_packet_in_any_chunking(
+    packets: list[tuple[int, int, bytes]], garbage: list[bytes], data: st.DataObject
+) -> None:
+    stream = b"".join(garbage[i] + encode_instruction(*p) for i, p in enumerate(packets)) + garbage[-1]
+    cuts = sorted(data.draw(st.lists(st.integers(0, len(stream)), max_size=8)))
+    parser = PacketParser()
+    got: list[InstructionPacket] = []
+    prev = 0
+    for cut in [*cuts, len(stream)]:
+        got += parser.feed(stream[prev:cut])
+        prev = cut
+    assert got == [InstructionPacket(*p) for p in packets]
