@@ -24,6 +24,7 @@ import bisect
 import threading
 import time
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -92,12 +93,33 @@ class FakeHidBackend:
         self._cond = threading.Condition()
         self.enumerate_calls = 0
         self.open_calls: list[bytes] = []
+        self._actions: list[tuple[float, int, Callable[[], object]]] = []
 
     # -- time -------------------------------------------------------------------------------------
     def _now(self) -> float:
         return self.clock.monotonic() if self.clock is not None else time.monotonic()
 
+    def _run_due_actions(self) -> None:
+        now = self._now()
+        while self._actions and self._actions[0][0] <= now:
+            _, _, action = self._actions.pop(0)
+            action()
+
+    def _next_action(self) -> float | None:
+        return self._actions[0][0] if self._actions else None
+
     # -- scripting --------------------------------------------------------------------------------
+    def call_at(self, at: float, action: Callable[[], object]) -> None:
+        """Run ``action`` (e.g. ``lambda: backend.unplug(path)``) once the clock reaches ``at``.
+
+        Actions run at the next backend call (``enumerate``, ``open_path``, ``read``) at or after
+        ``at``; a read that would wait past ``at`` wakes up for it.
+        """
+        with self._cond:
+            self._seq += 1
+            bisect.insort(self._actions, (at, self._seq, action))
+            self._cond.notify_all()
+
     def add_device(self, spec: FakeDeviceSpec, minor: int | None = None) -> bytes:
         """Plug a device in; returns its path (``/dev/hidrawN``, the next free N unless given)."""
         with self._cond:
@@ -190,6 +212,7 @@ class FakeHidBackend:
 
     def enumerate(self, vendor_id: int = 0, product_id: int = 0) -> list[dict[str, Any]]:
         with self._cond:
+            self._run_due_actions()
             self.enumerate_calls += 1
             out: list[dict[str, Any]] = []
             for node in self._nodes.values():
@@ -242,6 +265,7 @@ class FakeHidDevice:
     def open_path(self, path: bytes) -> None:
         b = self._backend
         with b._cond:
+            b._run_due_actions()
             b.open_calls.append(path)
             if self._node is not None:
                 raise RuntimeError("already open")
@@ -276,6 +300,7 @@ class FakeHidDevice:
             else:
                 deadline = None  # blocks until a report or an unplug
             while True:
+                b._run_due_actions()
                 if self._read_failures > 0:
                     self._read_failures -= 1
                     raise OSError("read error")
@@ -287,7 +312,7 @@ class FakeHidDevice:
                 now = b._now()
                 if deadline is not None and now >= deadline:
                     return []
-                due = b._next_due(node)
+                due = min((t for t in (b._next_due(node), b._next_action()) if t is not None), default=None)
                 if b.clock is not None:
                     if deadline is None and due is None:
                         raise RuntimeError("fake: a blocking read with nothing scheduled would hang forever")

@@ -31,6 +31,11 @@ USAGE_PAGE_GENERIC_DESKTOP = 0x01
 USAGE_POINTER = 0x01
 USAGE_MOUSE = 0x02
 
+#: hidapi's ``hid_bus_type`` (the ``bus_type`` of enumerate), and the Linux ``BUS_*`` number of each.
+HIDAPI_BUS_USB = 1
+HIDAPI_BUS_BLUETOOTH = 2
+LINUX_BUS_OF_HIDAPI = {HIDAPI_BUS_USB: 0x03, HIDAPI_BUS_BLUETOOTH: 0x05, 3: 0x18, 4: 0x1C}
+
 _USAGE_NAMES: dict[str, tuple[int, int]] = {
     "mouse": (USAGE_PAGE_GENERIC_DESKTOP, USAGE_MOUSE),
     "pointer": (USAGE_PAGE_GENERIC_DESKTOP, USAGE_POINTER),
@@ -66,6 +71,15 @@ class DeviceInfo:
     @property
     def vid_pid(self) -> str:
         return f"{self.vendor_id:04x}:{self.product_id:04x}"
+
+    @property
+    def is_bluetooth(self) -> bool:
+        return self.bus_type == HIDAPI_BUS_BLUETOOTH
+
+    @property
+    def linux_bus(self) -> int:
+        """The Linux ``BUS_*`` number (3 USB, 5 Bluetooth), as hid-recorder's ``I:`` line writes it."""
+        return LINUX_BUS_OF_HIDAPI.get(self.bus_type, 0x03)
 
     @property
     def is_pointer(self) -> bool:

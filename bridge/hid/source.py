@@ -107,7 +107,7 @@ class HidPermissionError(HidSourceError):
     def __init__(self, device: DeviceInfo) -> None:
         self.device = device
         super().__init__(
-            permission_hint(device.path_str, device.vendor_id, device.product_id, device.bus_type)
+            permission_hint(device.path_str, device.vendor_id, device.product_id, device.is_bluetooth)
         )
 
 
@@ -131,7 +131,8 @@ class InputBatch:
     have a bit for every button that went down/up at least once during the batch (a click inside one
     batch sets both). ``lost``: the device went away during this batch; ``resumed``: it came back.
     ``connected`` is the state at the end of the batch. ``t_first``/``t_last``: read times of the first
-    and last pointer report (``None`` when there was none). ``raw``: every report read, when the source
+    and last pointer report (``None`` when there was none). ``events``: each decoded pointer report,
+    ``event_times`` its read time. ``raw``: every report read (pointer or not), when the source
     keeps them (``keep_raw=True``), for recording.
     """
 
@@ -150,6 +151,7 @@ class InputBatch:
     t_first: float | None = None
     t_last: float | None = None
     events: tuple[PointerEvent, ...] = ()
+    event_times: tuple[float, ...] = ()
     raw: tuple[TimedReport, ...] = ()
 
     @property
@@ -206,8 +208,8 @@ def _default_exists(path: bytes) -> bool:
 class _Accumulator:
     """Sums one batch."""
 
-    __slots__ = ("buttons", "dx", "dy", "events", "hwheel", "ignored", "pressed", "released", "reports",
-                 "t_first", "t_last", "wheel")  # fmt: skip
+    __slots__ = ("buttons", "dx", "dy", "event_times", "events", "hwheel", "ignored", "pressed", "released",
+                 "reports", "t_first", "t_last", "wheel")  # fmt: skip
 
     def __init__(self, buttons: int) -> None:
         self.dx = self.dy = self.wheel = self.hwheel = 0
@@ -217,6 +219,7 @@ class _Accumulator:
         self.t_first: float | None = None
         self.t_last: float | None = None
         self.events: list[PointerEvent] = []
+        self.event_times: list[float] = []
 
     def add(self, ev: PointerEvent, t: float) -> None:
         self.dx += ev.dx
@@ -233,6 +236,7 @@ class _Accumulator:
             self.t_first = t
         self.t_last = t
         self.events.append(ev)
+        self.event_times.append(t)
 
     def release_all(self) -> None:
         self.released |= self.buttons
@@ -278,6 +282,10 @@ class HidrawSource:
     @property
     def connected(self) -> bool:
         return self._dev is not None
+
+    @property
+    def clock(self) -> Clock:
+        return self._clock
 
     @property
     def device(self) -> DeviceInfo | None:
@@ -450,6 +458,7 @@ class HidrawSource:
             t_first=acc.t_first,
             t_last=acc.t_last,
             events=tuple(acc.events),
+            event_times=tuple(acc.event_times),
             raw=tuple(raw),
         )
 

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 RULES_FILE = "/etc/udev/rules.d/69-bridge-trackball.rules"
 RELOAD_COMMAND = "sudo udevadm control --reload-rules && sudo udevadm trigger"
-BUS_BLUETOOTH = 0x05
 
 
 def _ids(vendor_id: int, product_id: int) -> tuple[str, str]:
@@ -24,16 +23,16 @@ def _ids(vendor_id: int, product_id: int) -> tuple[str, str]:
     return f"{vendor_id:04x}", f"{product_id:04x}"
 
 
-def hidraw_rule(vendor_id: int, product_id: int, group: str | None = None, bus_type: int = 0) -> str:
+def hidraw_rule(vendor_id: int, product_id: int, group: str | None = None, bluetooth: bool = False) -> str:
     """One udev rule line that makes the device's hidraw nodes readable.
 
     Without ``group``: ``TAG+="uaccess"`` (the user at the seat). With ``group``: ``GROUP=..., MODE="0660"``
     (a daemon's service user in that group). Bluetooth devices sit under ``/devices/virtual/misc/uhid``
-    with no ``ATTRS{idVendor}``, so for ``bus_type`` 5 the rule matches ``KERNELS=="0005:VVVV:PPPP.*"``.
+    with no ``ATTRS{idVendor}``, so for ``bluetooth`` the rule matches ``KERNELS=="0005:VVVV:PPPP.*"``.
     """
     vid, pid = _ids(vendor_id, product_id)
     access = 'TAG+="uaccess"' if group is None else f'GROUP="{group}", MODE="0660"'
-    if bus_type == BUS_BLUETOOTH:
+    if bluetooth:
         match = f'KERNEL=="hidraw*", KERNELS=="0005:{vid.upper()}:{pid.upper()}.*"'
     else:
         match = f'KERNEL=="hidraw*", ATTRS{{idVendor}}=="{vid}", ATTRS{{idProduct}}=="{pid}"'
@@ -49,12 +48,12 @@ def ignore_cursor_rule(vendor_id: int, product_id: int) -> str:
     )
 
 
-def permission_hint(path: str, vendor_id: int, product_id: int, bus_type: int = 0) -> str:
+def permission_hint(path: str, vendor_id: int, product_id: int, bluetooth: bool = False) -> str:
     """The multi-line message for a node that exists but cannot be opened."""
     return (
         f"{path} exists but cannot be opened for reading and writing (permission denied).\n"
         f"Add this line to {RULES_FILE}:\n"
-        f"  {hidraw_rule(vendor_id, product_id, bus_type=bus_type)}\n"
+        f"  {hidraw_rule(vendor_id, product_id, bluetooth=bluetooth)}\n"
         f'(for a daemon running as a service user, use GROUP="<its group>", MODE="0660" instead of '
         f'TAG+="uaccess")\n'
         f"then run: {RELOAD_COMMAND}, and unplug and replug the device."
