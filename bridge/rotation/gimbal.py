@@ -234,11 +234,14 @@ def swing_twist(q: Array | QuatIn, axis: Array | Sequence[float]) -> tuple[Quat,
         az /= an
         w, x, y, z = q
         s = x * ax + y * ay + z * az
-        n = _hypot(w, s)
-        if n == 0.0:
+        m = max(abs(w), abs(s))
+        if m == 0.0:
             return ((w, x, y, z), (1.0, 0.0, 0.0, 0.0))
-        tw = w / n
-        ts = s / n
+        tw = w / m  # scaled first: exact-ish even when w and s are subnormal
+        ts = s / m
+        n = _hypot(tw, ts)
+        tw /= n
+        ts /= n
         tx, ty, tz = ts * ax, ts * ay, ts * az
         # swing = q * conj(twist)
         sw = w * tw + x * tx + y * ty + z * tz
@@ -259,11 +262,14 @@ def _swing_twist_batch(Q: Array, A: Array) -> tuple[Array, Array]:
     Q = np.broadcast_to(Q, (*shape, 4))
     U = np.broadcast_to(A / AN[..., None], (*shape, 3))
     S = np.einsum("...i,...i->...", Q[..., 1:], U)
-    N = np.hypot(Q[..., 0], S)
-    degenerate = N == 0.0
-    NS = np.where(degenerate, 1.0, N)
-    TW = np.where(degenerate, 1.0, Q[..., 0] / NS)
-    TS = np.where(degenerate, 0.0, S / NS)
+    M = np.maximum(np.abs(Q[..., 0]), np.abs(S))
+    degenerate = M == 0.0
+    MS = np.where(degenerate, 1.0, M)
+    TW = np.where(degenerate, 1.0, Q[..., 0] / MS)
+    TS = np.where(degenerate, 0.0, S / MS)
+    N = np.hypot(TW, TS)
+    TW = TW / N
+    TS = TS / N
     twist = np.concatenate((TW[..., None], TS[..., None] * U), axis=-1)
     swing = np.where(degenerate[..., None], Q, multiply(Q, conjugate(twist)))
     return swing, twist
@@ -350,34 +356,56 @@ class JointLimits:
 
 
 def project_pan_tilt(
-    q: QuatIn, limits: JointLimits | None = None, previous_pan: float | None = None
+    q: QuatIn,
+    limits: JointLimits | None = None,
+    previous_pan: float | None = None,
+    previous_tilt: float | None = None,
 ) -> tuple[float, float]:
-    """Joint angles ``(pan, tilt)`` (rad) of the reachable orientation nearest in pointing to ``q``.
+    """Joint angles ``(pan, tilt)`` (rad) of the reachable orientation for ``q``.
 
     Roll is dropped (the forward vector is kept), the pan is taken nearest to ``previous_pan`` (else to 0)
     among its 2 pi equivalents inside the pan range, and tilt is clamped. See ``pan_tilt_from_quat`` for
     the poles.
+
+    With ``previous_tilt`` as well (the joint state of the last tick), a target that went over the top
+    (forward vector past the zenith or nadir, e.g. pushing on against the tilt limit) does not swing the
+    pan by ~180 deg: the over-the-top solution ``(pan + pi, +-pi - tilt)``, clamped to the tilt limit, is
+    taken instead when it needs less joint travel ``|d pan| + |d tilt|`` from the previous state (strictly
+    less; the forward-keeping solution wins ties). The head then holds at the limit until the target comes
+    back. Without ``previous_tilt`` the forward vector always wins.
     """
     pan, tilt = pan_tilt_from_quat(q)
     lim = limits if limits is not None else _FULL
-    pan = lim.choose_pan(pan, 0.0 if previous_pan is None else previous_pan)
-    if tilt < lim.tilt_min:
-        tilt = lim.tilt_min
-    elif tilt > lim.tilt_max:
-        tilt = lim.tilt_max
-    return (pan, tilt)
+    ref = 0.0 if previous_pan is None else previous_pan
+    pan_a = lim.choose_pan(pan, ref)
+    tilt_a = min(max(tilt, lim.tilt_min), lim.tilt_max)
+    if previous_tilt is None:
+        return (pan_a, tilt_a)
+    if previous_pan is None:
+        raise ValueError("previous_tilt needs previous_pan (the joint state of the last tick)")
+    # over the top: same forward vector, tilt beyond +-pi/2, hence always clamped to a tilt limit
+    tilt_b = lim.tilt_max if tilt >= 0.0 else lim.tilt_min
+    pan_b = lim.choose_pan(pan + _PI if pan <= 0.0 else pan - _PI, ref)
+    cost_a = abs(pan_a - ref) + abs(tilt_a - previous_tilt)
+    cost_b = abs(pan_b - ref) + abs(tilt_b - previous_tilt)
+    if cost_b < cost_a:
+        return (pan_b, tilt_b)
+    return (pan_a, tilt_a)
 
 
 def project_to_gimbal(
-    q: QuatIn, limits: JointLimits | None = None, previous_pan: float | None = None
+    q: QuatIn,
+    limits: JointLimits | None = None,
+    previous_pan: float | None = None,
+    previous_tilt: float | None = None,
 ) -> Quat:
     """The orientation the head can reach for ``q``: ``q(pan, tilt)`` of :func:`project_pan_tilt`.
 
     Exact on reachable inputs (``q(pan, tilt)`` within the limits comes back to rounding, up to the sign
-    of the quaternion); on any input the result has the same forward vector when the limits allow it, and
-    no roll: ``pan_tilt_from_quat`` of the result gives the joint angles back.
+    of the quaternion); on any input the result has no roll (``pan_tilt_from_quat`` of the result gives
+    the joint angles back) and, unless a limit or the over-the-top hold applies, the same forward vector.
     """
-    pan, tilt = project_pan_tilt(q, limits, previous_pan)
+    pan, tilt = project_pan_tilt(q, limits, previous_pan, previous_tilt)
     return quat_from_pan_tilt(pan, tilt)
 
 

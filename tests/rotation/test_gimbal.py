@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from bridge.rotation import quaternion as qt
@@ -260,6 +260,7 @@ axes = st.tuples(*[st.floats(-1.0, 1.0)] * 3).filter(lambda v: math.hypot(*v) > 
 
 @settings(max_examples=200)
 @given(unit_quats, axes)
+@example((5e-324, 0.0, 5e-324, 1.0), (0.0, 1.0, 0.0))  # subnormal w and v.a: scaled before normalizing
 def test_swing_twist_recomposes_and_splits_about_the_axis(q: qt.Quat, axis: qt.Vec3) -> None:
     swing, twist = swing_twist(q, axis)
     assert close(qt.multiply(swing, twist), q, 4 * EPS)
@@ -407,3 +408,49 @@ def test_projection_keeps_the_pan_continuous_with_previous_pan() -> None:
     assert abs(pan0 - math.radians(-179.0)) <= 1e-14
     # same orientation either way
     assert qt.angle_between(project_to_gimbal(q, previous_pan=previous), project_to_gimbal(q)) <= 1e-15
+
+
+# --- over the top: holding at the tilt limit ------------------------------------------------------------
+
+
+def test_pushing_past_the_zenith_swings_pan_without_previous_tilt_and_holds_with_it() -> None:
+    lim = JointLimits()  # tilt limits +-90 deg
+    state = (0.3, PI / 2)
+    target = qt.multiply(quat_from_pan_tilt(*state), ry(-0.05))  # tilt on by 0.05 rad, past the zenith
+    pan, tilt = project_pan_tilt(target, lim, previous_pan=state[0])
+    assert abs(pan - (0.3 + PI)) <= 1e-14 and abs(tilt - (PI / 2 - 0.05)) <= 1e-14
+    pan, tilt = project_pan_tilt(target, lim, previous_pan=state[0], previous_tilt=state[1])
+    assert abs(pan - 0.3) <= 1e-14 and tilt == PI / 2
+
+
+def test_pushing_past_a_lower_tilt_limit_holds_there() -> None:
+    lim = JointLimits.from_degrees(-180.0, 180.0, -60.0, 60.0)
+    state = (0.3, math.radians(60.0))
+    target = quat_from_pan_tilt(0.3, math.radians(100.0))  # the target went over the top
+    pan, tilt = project_pan_tilt(target, lim, previous_pan=state[0])
+    assert abs(pan - (0.3 - PI)) <= 1e-14 and tilt == math.radians(60.0)
+    pan, tilt = project_pan_tilt(target, lim, *state)
+    assert abs(pan - 0.3) <= 1e-14 and tilt == math.radians(60.0)
+    out = project_to_gimbal(target, lim, *state)
+    assert qt.angle_between(out, quat_from_pan_tilt(*state)) <= 1e-15
+    # and past the nadir
+    target = quat_from_pan_tilt(-1.0, math.radians(-95.0))
+    pan, tilt = project_pan_tilt(target, lim, -1.0, math.radians(-60.0))
+    assert abs(pan + 1.0) <= 1e-14 and tilt == math.radians(-60.0)
+
+
+@settings(max_examples=200)
+@given(pans, st.floats(-1.3, 1.3), st.floats(-0.2, 0.2), st.floats(-0.2, 0.2), unit_quats)
+def test_ordinary_moves_keep_the_forward_vector_with_previous_tilt(
+    pan0: float, tilt0: float, dp: float, dt: float, roll_q: qt.Quat
+) -> None:
+    roll = 2 * math.atan2(roll_q[1], roll_q[0])
+    target = qt.multiply(quat_from_pan_tilt(pan0 + dp, tilt0 + dt), rx(roll))
+    with_state = project_pan_tilt(target, None, pan0, tilt0)
+    assert with_state == project_pan_tilt(target, None, pan0)
+    assert abs(with_state[0] - (pan0 + dp)) <= 1e-13 and abs(with_state[1] - (tilt0 + dt)) <= 1e-13
+
+
+def test_previous_tilt_needs_previous_pan() -> None:
+    with pytest.raises(ValueError, match="previous_tilt needs previous_pan"):
+        project_pan_tilt(qt.IDENTITY, None, None, 0.0)
