@@ -1,8 +1,8 @@
 """The pointer layout of a HID device: where X, Y, Wheel, AC Pan and the buttons sit in each input report.
 
-:func:`parse_pointer_layout` parses a report descriptor, picks the mouse collection (Generic Desktop
-page 0x01, usage 0x02; a Pointer 0x01/0x01 application as fallback) and builds, per input report of that
-collection, a :class:`ReportLayout`: one :class:`LayoutField` per control that matters, with its bit
+:func:`parse_pointer_layout` parses a report descriptor, picks the mouse collections (Generic Desktop
+page 0x01, usage 0x02; Pointer 0x01/0x01 applications as fallback) and builds, per input report of those
+collections, a :class:`ReportLayout`: one :class:`LayoutField` per control that matters, with its bit
 offset in the report as read from hidraw (INCLUDING the report ID byte when the device has report IDs),
 size, signedness and logical range. It also finds the Resolution Multiplier feature (Generic Desktop
 0x48) and the wheels it applies to, and applies the quirks for the device's VID:PID.
@@ -333,16 +333,17 @@ def _multiplier_collection(rd: ReportDescriptor, collection: int | None) -> int 
     return None
 
 
-def _choose_application(rd: ReportDescriptor) -> int:
+def _choose_applications(rd: ReportDescriptor) -> tuple[int, ...]:
+    """Every Mouse application collection with input controls (else every such Pointer application)."""
     candidates: dict[int, list[int]] = {MOUSE_USAGE: [], POINTER_USAGE: []}
     inputs = {f.application for f in rd.fields if f.kind is ReportKind.INPUT and not f.is_constant}
     for c in rd.collections:
         if c.parent is None and c.type == CollectionType.APPLICATION and c.usage in candidates:
             candidates[c.usage].append(c.index)
     for usage in (MOUSE_USAGE, POINTER_USAGE):
-        for idx in candidates[usage]:
-            if idx in inputs:
-                return idx
+        found = tuple(idx for idx in candidates[usage] if idx in inputs)
+        if found:
+            return found
     apps = ", ".join(
         f"0x{c.usage:08x}"
         for c in rd.collections
@@ -368,9 +369,9 @@ def build_pointer_layout(
     sends buttons up to this number in the constant bits right after its last Button-page button (ELECOM).
     ``drop_axes`` removes axes the descriptor declares but the device does not have.
     """
-    app = _choose_application(rd)
+    apps = _choose_applications(rd)
     id_byte = 8 if rd.numbered else 0
-    pointer_fields = [f for f in rd.fields if f.kind is ReportKind.INPUT and f.application == app]
+    pointer_fields = [f for f in rd.fields if f.kind is ReportKind.INPUT and f.application in apps]
     report_ids: list[int | None] = []
     for f in pointer_fields:
         if f.report_id not in report_ids:
@@ -486,7 +487,7 @@ def build_pointer_layout(
     multipliers: list[ResolutionMultiplier] = []
     wheel_mult = {"wheel": 1, "hwheel": 1}
     for f in rd.fields:
-        if f.kind is not ReportKind.FEATURE or f.application != app or not f.is_variable:
+        if f.kind is not ReportKind.FEATURE or f.application not in apps or not f.is_variable:
             continue
         for i in range(f.count):
             if f.control_usage(i) != RESOLUTION_MULTIPLIER:
@@ -517,7 +518,7 @@ def build_pointer_layout(
 
     return PointerLayout(
         numbered=rd.numbered,
-        application_usage=rd.collections[app].usage,
+        application_usage=rd.collections[apps[0]].usage,
         reports=reports,
         other_reports=other,
         resolution_multipliers=tuple(multipliers),

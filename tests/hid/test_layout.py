@@ -5,8 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from bridge.hid import (
+    DescriptorError,
     NoPointerCollectionError,
     PointerEvent,
     decode,
@@ -65,6 +68,17 @@ def test_composite_device_uses_the_mouse_collection() -> None:
     assert rl.padding == ((11, 5),)
     assert layout.max_input_length == 9
     assert decode(layout, h("02 02 fb 07")) == PointerEvent(2, -5, 7, 0, 0, 0b010)
+
+
+def test_every_mouse_collection_is_used() -> None:
+    second_mouse = MOUSE_ID2.replace("85 02", "85 04").replace("75 08 95 02 81 06", "75 10 95 02 81 06")
+    second_mouse = second_mouse.replace("15 81 25 7f", "16 01 80 26 ff 7f")
+    layout = parse_pointer_layout(h(MOUSE_ID2 + CONSUMER + second_mouse))
+    assert list(layout.reports) == [2, 4]
+    assert dict(layout.other_reports) == {3: 3}
+    assert layout.reports[4].length == 6
+    assert decode(layout, h("04 01 00 80 ff 7f")) == PointerEvent(4, -32768, 32767, 0, 0, 1)
+    assert layout.primary.report_id == 2
 
 
 def test_no_mouse_collection_is_a_clear_error() -> None:
@@ -212,3 +226,30 @@ def test_usage_names() -> None:
         "Button 3",
         "0xff000001",
     ]
+
+
+SEEDS = [read_descriptor_file(p) for p in sorted(DATA.glob("*.txt"))]
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    seed=st.sampled_from(SEEDS),
+    edits=st.lists(st.tuples(st.integers(0, 170), st.integers(0, 255)), max_size=4),
+    tail=st.binary(max_size=12),
+)
+def test_corrupted_descriptors_fail_only_with_descriptor_error(
+    seed: bytes, edits: list[tuple[int, int]], tail: bytes
+) -> None:
+    data = bytearray(seed)
+    for i, v in edits:
+        if i < len(data):
+            data[i] = v
+    data += tail
+    try:
+        layout = parse_pointer_layout(bytes(data))
+    except DescriptorError:
+        return
+    for rl in layout.reports.values():
+        report = encode(layout, PointerEvent(rl.report_id, 1, -1, 1, -1, 0b11))
+        assert len(report) == rl.length
+        decode(layout, report)
