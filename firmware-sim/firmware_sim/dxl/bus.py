@@ -20,8 +20,12 @@ Which instruction gets which answer (e-manual Protocol 2.0, Status Return Level)
   the host sees a short packet and times out, as on a real bus.
 - A packet with a bad CRC addressed to a servo's own ID is answered with error 3 (CRC Error), under the
   same Status Return Level rule as the instruction byte it carried; broadcast ones are dropped silently.
-- Servos whose Baud Rate register does not match ``host_baud`` (when given), servos restarting after a
-  Reboot, and servos switched to Protocol 1.0 (register 13) neither see nor answer the packet.
+- Servos whose Baud Rate register does not match ``host_baud`` (when given; within 3 %, the UART
+  tolerance, which matters for the AX-12A's 2 Mbps/(n+1) rates), servos restarting after a Reboot, and
+  X-series servos switched to Protocol 1.0 (register 13) neither see nor answer the packet.
+- Protocol 1.0: AX-12A servos (``protocol1.AxServo``) on the same bus get the Protocol 1.0 packets: Ping,
+  Read, Write, Reg Write, Action, Factory Reset, Sync Write; broadcast gets no reply in Protocol 1.0.
+  X-series servos are not simulated in Protocol 1.0 mode (they go silent).
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
+from . import protocol1 as p1
 from .control_table import model_spec
 from .protocol2 import (
     BROADCAST_ID,
@@ -39,6 +44,9 @@ from .protocol2 import (
     encode_status,
 )
 from .servo import Servo
+
+AnyServo = Servo | p1.AxServo
+_BAUD_TOLERANCE = 0.03
 
 _PING = 0x01
 _READ = 0x02
@@ -72,12 +80,14 @@ def _level_needed(instruction: int) -> int:
 
 
 class Bus:
-    def __init__(self, servos: Iterable[Servo]) -> None:
-        self._all: list[Servo] = list(servos)
+    def __init__(self, servos: Iterable[AnyServo]) -> None:
+        self._all: list[AnyServo] = list(servos)
         self._parser = PacketParser()
-        self._by_id: dict[int, list[Servo]] = {}
-        self._first: dict[int, Servo] = {}
+        self._parser1: p1.Protocol1Parser | None = None
+        self._by_id: dict[int, list[AnyServo]] = {}
+        self._first: dict[int, AnyServo] = {}
         self._ordered: list[Servo] = []
+        self._ordered1: list[p1.AxServo] = []
         self._reindex()
 
     @classmethod
@@ -89,7 +99,7 @@ class Bus:
         baud: int = 57600,
     ) -> Bus:
         """Factory-fresh servos with these IDs, all at ``baud`` bps; raises ValueError on bad input."""
-        servos = []
+        servos: list[AnyServo] = []
         seen: set[int] = set()
         for servo_id in ids:
             if not 0 <= servo_id <= 252:
@@ -98,6 +108,9 @@ class Bus:
                 raise ValueError(f"servo ID {servo_id} given twice")
             seen.add(servo_id)
             name = (models_of or {}).get(servo_id, model)
+            if name.strip().upper() in ("AX-12A", "AX-12"):
+                servos.append(p1.AxServo(servo_id=servo_id, baud_index=_ax_baud_index(baud)))
+                continue
             try:
                 spec = model_spec(name)
             except KeyError as exc:
@@ -114,23 +127,28 @@ class Bus:
 
     # ----------------------------------------------------------------- bookkeeping
     @property
-    def servos(self) -> dict[int, Servo]:
+    def servos(self) -> dict[int, AnyServo]:
         """Servos by current ID (if two share an ID, the first added)."""
         return self._first
 
     @property
-    def all_servos(self) -> list[Servo]:
+    def all_servos(self) -> list[AnyServo]:
+        """Every servo, in the order given."""
         return list(self._all)
 
-    def add(self, servo: Servo) -> None:
+    def add(self, servo: AnyServo) -> None:
         self._all.append(servo)
         self._reindex()
 
     def _reindex(self) -> None:
-        by_id: dict[int, list[Servo]] = {}
-        self._ordered = sorted(self._all, key=lambda s: s.id)
-        for s in self._ordered:
+        by_id: dict[int, list[AnyServo]] = {}
+        ordered = sorted(self._all, key=lambda s: s.id)
+        for s in ordered:
             by_id.setdefault(s.id, []).append(s)
+        self._ordered = [s for s in ordered if isinstance(s, Servo)]
+        self._ordered1 = [s for s in ordered if isinstance(s, p1.AxServo)]
+        if self._ordered1 and self._parser1 is None:
+            self._parser1 = p1.Protocol1Parser()
         self._by_id = by_id
         self._first = {k: v[0] for k, v in by_id.items()}
 
@@ -142,19 +160,29 @@ class Bus:
     def feed(self, data: bytes, now: float, host_baud: int | None = None) -> list[Reply]:
         """Bytes from the host; returns the replies in wire order."""
         packets = self._parser.feed(data, now)
-        if not packets:
+        packets1 = self._parser1.feed(data, now) if self._parser1 is not None else []
+        if not packets and not packets1:
             return []
         self.advance(now)
         out: list[Reply] = []
         for pkt in packets:
             self._handle(pkt, now, host_baud, out)
+        for pkt in packets1:
+            self._handle1(pkt, now, host_baud, out)
         return out
 
-    def _hears(self, s: Servo, now: float, host_baud: int | None) -> bool:
-        return (host_baud is None or s.baud == host_baud) and s.protocol == 2 and s.listening(now)
+    @staticmethod
+    def _hears(s: AnyServo, now: float, host_baud: int | None) -> bool:
+        if (
+            host_baud is not None
+            and s.baud != host_baud
+            and abs(s.baud - host_baud) > _BAUD_TOLERANCE * host_baud
+        ):
+            return False
+        return s.listening(now)
 
     def _handle(self, pkt: InstructionPacket, now: float, host_baud: int | None, out: list[Reply]) -> None:
-        hearing = [s for s in self._ordered if self._hears(s, now, host_baud)]
+        hearing = [s for s in self._ordered if s.protocol == 2 and self._hears(s, now, host_baud)]
         if not hearing:
             return
         target = pkt.servo_id
@@ -340,3 +368,73 @@ class Bus:
             end = 8 + sum(len(d) + 4 for _, _, d in blocks)
             packet = encode_fast_status(full)[:end]
         out.append(Reply(first.id, packet, first.return_delay_s))
+
+    # ----------------------------------------------------------------- protocol 1.0
+    def _handle1(self, pkt: InstructionPacket, now: float, host_baud: int | None, out: list[Reply]) -> None:
+        hearing = [s for s in self._ordered1 if self._hears(s, now, host_baud)]
+        target = pkt.servo_id
+        inst = pkt.instruction
+        p = pkt.params
+        if target == p1.BROADCAST_ID:
+            if not pkt.crc_ok:
+                return
+            if inst == p1.WRITE and len(p) >= 2:
+                for s in hearing:
+                    s.write(p[0], p[1:], now)
+            elif inst == p1.REG_WRITE and len(p) >= 2:
+                for s in hearing:
+                    s.reg_write(p[0], p[1:])
+            elif inst == p1.ACTION:
+                for s in hearing:
+                    s.action(now)
+            elif inst == p1.FACTORY_RESET:
+                for s in hearing:
+                    s.factory_reset(now)
+            elif inst == p1.SYNC_WRITE and len(p) >= 2:
+                address, length = p[0], p[1]
+                body = p[2:]
+                if length and len(body) % (length + 1) == 0:
+                    by_id = {s.id: s for s in reversed(hearing)}
+                    for i in range(0, len(body), length + 1):
+                        s1 = by_id.get(body[i])
+                        if s1 is not None:
+                            s1.write(address, body[i + 1 : i + 1 + length], now)
+            self._reindex()
+            return
+        for s in hearing:
+            if s.id != target:
+                continue
+            sid = s.id
+            delay = s.return_delay_s
+            params = b""
+            if not pkt.crc_ok:
+                err: int = p1.ErrorBit.CHECKSUM
+            elif inst == p1.PING:
+                err = 0
+            elif inst == p1.READ:
+                err, params = s.read(p[0], p[1]) if len(p) == 2 else (p1.ErrorBit.RANGE, b"")
+            elif inst == p1.WRITE:
+                err = s.write(p[0], p[1:], now) if len(p) >= 2 else p1.ErrorBit.RANGE
+            elif inst == p1.REG_WRITE:
+                err = s.reg_write(p[0], p[1:]) if len(p) >= 2 else p1.ErrorBit.RANGE
+            elif inst == p1.ACTION:
+                err = s.action(now)
+            elif inst == p1.FACTORY_RESET:
+                s.factory_reset(now)
+                err = 0
+            else:
+                err = p1.ErrorBit.INSTRUCTION
+            needed = 0 if inst == p1.PING else 1 if inst == p1.READ else 2
+            if s.status_return_level >= needed:
+                out.append(Reply(sid, p1.encode_status(sid, err | s.error_bits(), params), delay))
+        self._reindex()
+
+
+def _ax_baud_index(baud: int) -> int:
+    """The AX-12A Baud Rate register value (2 Mbps / (n + 1)) closest to ``baud``; ValueError if none is
+    within the UART tolerance."""
+    n = max(0, min(254, round(2_000_000 / baud) - 1))
+    best = min((k for k in (n - 1, n, n + 1) if 0 <= k <= 254), key=lambda k: abs(2_000_000 / (k + 1) - baud))
+    if abs(2_000_000 / (best + 1) - baud) > _BAUD_TOLERANCE * baud:
+        raise ValueError(f"baud {baud} is not an AX-12A baud rate (2000000 / (n + 1))")
+    return best
