@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
+import hidtools.hid
 import pytest
 
+from bridge.hid import read_descriptor_file
 from bridge.hid.descriptor import (
     CollectionType,
     DescriptorError,
@@ -198,3 +202,20 @@ def test_error_carries_offset_and_reason() -> None:
 def test_delimiter_keeps_only_the_first_usage_set() -> None:
     rd = parse_descriptor(h("05 01 a1 01 a9 01 09 30 a9 00 a9 01 09 31 a9 00 75 08 95 01 81 02 c0"))
     assert rd.fields[0].usages == ((0x010030, 0x010030),)
+
+
+FILES = sorted(Path("/work/shared/data/hid-descriptors").glob("*.txt"))
+
+
+@pytest.mark.parametrize("path", FILES, ids=[p.stem for p in FILES])
+def test_report_ids_and_lengths_match_hidtools(path: Path) -> None:
+    data = read_descriptor_file(path)
+    rd = parse_descriptor(data)
+    theirs = hidtools.hid.ReportDescriptor.from_bytes(list(data))
+    for kind, reports in (
+        (ReportKind.INPUT, theirs.input_reports),
+        (ReportKind.OUTPUT, theirs.output_reports),
+        (ReportKind.FEATURE, theirs.feature_reports),
+    ):
+        ours = {(-1 if rid is None else rid): rd.report_length(kind, rid) for rid in rd.report_ids(kind)}
+        assert ours == {rid: rep.size for rid, rep in reports.items()}
