@@ -423,10 +423,17 @@ def build_pointer_layout(
                         )
                         fields.append(
                             LayoutField(
-                                "button", f.usages[0][0], base + i * f.size, f.size, False,
-                                f.logical_min, f.logical_max, f.is_relative, None, False, True,
+                                role="button",
+                                usage=f.usages[0][0],
+                                bit_offset=base + i * f.size,
+                                size=f.size,
+                                signed=False,
+                                logical_min=f.logical_min,
+                                logical_max=f.logical_max,
+                                relative=f.is_relative,
+                                array=True,
                             )
-                        )  # fmt: skip
+                        )
                 else:
                     ignored.append((f.usage_at(0), base, f.bit_size))
                 continue
@@ -456,10 +463,18 @@ def build_pointer_layout(
                 seen_buttons.add(button)
                 fields.append(
                     LayoutField(
-                        "button", u, off, f.size, False, f.logical_min, f.logical_max, f.is_relative,
-                        button, alias,
+                        role="button",
+                        usage=u,
+                        bit_offset=off,
+                        size=f.size,
+                        signed=False,
+                        logical_min=f.logical_min,
+                        logical_max=f.logical_max,
+                        relative=f.is_relative,
+                        button=button,
+                        alias=alias,
                     )
-                )  # fmt: skip
+                )
         if padding_buttons:
             fields, padding = _buttons_from_padding(fields, padding, padding_buttons)
         fields.sort(key=lambda lf: lf.bit_offset)
