@@ -71,8 +71,7 @@ def encode(layout: PointerLayout, event: PointerEvent) -> bytes:
                         break
                     index += hi - lo + 1
             if value is None:
-                # the "no button" value: usage 0 when the range has it, else out of range
-                # Button usage 0 means "no button"; otherwise an out-of-range value does
+                # the "no button" value: Button usage 0 when the range starts there, else out of range
                 no_button_usage = bool(runs) and runs[0][0] & 0xFFFF == 0
                 value = lmin if no_button_usage else (lmin - 1 if lmin > 0 else lmax + 1)
             v |= (value & mask) << shift
