@@ -253,6 +253,10 @@ class AxServo:
         return self.mem[A_ID]
 
     @property
+    def baud_index(self) -> int:
+        return self.mem[A_BAUD]
+
+    @property
     def baud(self) -> int:
         return self.spec.baud_rates[self.mem[A_BAUD]]
 
