@@ -77,6 +77,8 @@ def hidtools_decoder(rd: hidtools.hid.ReportDescriptor) -> Callable[[bytes], obj
     def run(report: bytes) -> object:
         data = list(report)
         rep = rd.get(data[0], len(data))
+        if rep is None:
+            raise ValueError("hid-tools: no such report")
         return [f.get_values(data) for f in rep.fields]
 
     return run

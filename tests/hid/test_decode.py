@@ -13,6 +13,7 @@ from bridge.hid import (
     NotPointerReportError,
     PointerEvent,
     PointerLayout,
+    ReportLayout,
     ReportLengthError,
     UnknownReportError,
     button_numbers,
@@ -212,28 +213,24 @@ def test_button_numbers() -> None:
 @pytest.mark.parametrize("path", FILES, ids=NAMES)
 @settings(max_examples=60, deadline=None)
 @given(data=st.data())
-def test_decode_then_encode_gives_the_bytes_back_inside_the_ranges(path: Path, data: st.DataObject) -> None:
+def test_decode_encode_decode_is_stable_up_to_clamping(path: Path, data: st.DataObject) -> None:
     layout, _ = _load(path)
     rl = data.draw(st.sampled_from(list(layout.reports.values())))
     body = bytearray(data.draw(st.binary(min_size=rl.length, max_size=rl.length)))
     if rl.report_id is not None:
         body[0] = rl.report_id
     event = decode(layout, bytes(body))
-    again = encode(layout, event)
-    assert decode(layout, again) == PointerEvent(
+    again = decode(layout, encode(layout, event))
+    assert again == PointerEvent(
         event.report_id,
-        *(
-            _clamp(rl, role, value)
-            for role, value in zip(("x", "y", "wheel", "hwheel"), _axes(event), strict=True)
-        ),
+        _clamp(rl, "x", event.dx),
+        _clamp(rl, "y", event.dy),
+        _clamp(rl, "wheel", event.wheel),
+        _clamp(rl, "hwheel", event.hwheel),
         event.buttons,
     )
 
 
-def _axes(e: PointerEvent) -> tuple[int, int, int, int]:
-    return e.dx, e.dy, e.wheel, e.hwheel
-
-
-def _clamp(rl: object, role: str, value: int) -> int:
-    f = rl.axis(role)  # type: ignore[attr-defined]
+def _clamp(rl: ReportLayout, role: str, value: int) -> int:
+    f = rl.axis(role)
     return 0 if f is None else min(max(value, f.logical_min), f.logical_max)
