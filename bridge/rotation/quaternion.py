@@ -35,6 +35,17 @@ _sin = math.sin
 _cos = math.cos
 
 
+def _norm4(Q: Array) -> Array:
+    # hypot chain: no under/overflow of the squares (sqrt(einsum) loses tiny components).
+    result: Array = np.hypot(np.hypot(Q[..., 0], Q[..., 1]), np.hypot(Q[..., 2], Q[..., 3]))
+    return result
+
+
+def _norm3(V: Array) -> Array:
+    result: Array = np.hypot(np.hypot(V[..., 0], V[..., 1]), V[..., 2])
+    return result
+
+
 def _batch(q: Array | QuatIn) -> Array:
     a = np.asarray(q, dtype=np.float64)
     if a.shape[-1:] != (4,):
@@ -105,9 +116,7 @@ def norm(q: Array | QuatIn) -> float | Array:
     if not isinstance(q, np.ndarray):
         w, x, y, z = q
         return math.hypot(w, x, y, z)
-    Q = _batch(q)
-    result: Array = np.sqrt(np.einsum("...i,...i->...", Q, Q))
-    return result
+    return _norm4(_batch(q))
 
 
 @overload
@@ -137,7 +146,7 @@ def normalize(q: Array | QuatIn) -> Quat | Array:
             raise ValueError(f"cannot normalize quaternion {tuple(q)!r} (norm {n})")
         return (w / n, x / n, y / n, z / n)
     Q = _batch(q)
-    n = np.sqrt(np.einsum("...i,...i->...", Q, Q))
+    n = _norm4(Q)
     if not np.all((n > 0.0) & np.isfinite(n)):
         raise ValueError("cannot normalize a zero or non-finite quaternion in the batch")
     result: Array = Q / n[..., None]
@@ -215,7 +224,7 @@ def exp(q: Array | QuatIn) -> Quat | Array:
 
 def _exp_batch(Q: Array) -> Array:
     V = Q[..., 1:]
-    R = np.sqrt(np.einsum("...i,...i->...", V, V))
+    R = _norm3(V)
     EW = np.exp(Q[..., 0])
     safe = np.where(R > 1e-300, R, 1.0)
     S = EW * np.where(R > 1e-300, np.sin(safe) / safe, 1.0)
@@ -241,22 +250,21 @@ def log(q: Array | QuatIn) -> Quat | Array:
             raise ValueError("log of the zero quaternion is undefined")
         half = _atan2(r, w)
         if r > 0.0:
-            s = half / r
-            return (math.log(n), s * x, s * y, s * z)
+            # half * (x / r), not (half / r) * x: r may be subnormal.
+            return (math.log(n), half * (x / r), half * (y / r), half * (z / r))
         return (math.log(n), half, 0.0, 0.0)
     return _log_batch(_batch(q))
 
 
 def _log_batch(Q: Array) -> Array:
     V = Q[..., 1:]
-    R = np.sqrt(np.einsum("...i,...i->...", V, V))
+    R = _norm3(V)
     N = np.hypot(Q[..., 0], R)
     if not np.all(N > 0.0):
         raise ValueError("log of the zero quaternion is undefined")
     half = np.arctan2(R, Q[..., 0])
     has_axis = R > 0.0
-    S = half / np.where(has_axis, R, 1.0)
-    vec = np.where(has_axis[..., None], S[..., None] * V, 0.0)
+    vec = np.where(has_axis[..., None], half[..., None] * (V / np.where(has_axis, R, 1.0)[..., None]), 0.0)
     vec[..., 0] = np.where(has_axis, vec[..., 0], half)
     return np.concatenate((np.log(N)[..., None], vec), axis=-1)
 
@@ -282,15 +290,15 @@ def power(q: Array | QuatIn, a: float | Array) -> Quat | Array:
         scale = n**a
         at = a * t
         if r > 0.0:
-            s = scale * _sin(at) / r
-            return (scale * _cos(at), s * x, s * y, s * z)
+            s = scale * _sin(at)
+            return (scale * _cos(at), s * (x / r), s * (y / r), s * (z / r))
         return (scale * _cos(at), scale * _sin(at), 0.0, 0.0)
     return _power_batch(_batch(q), np.asarray(a, dtype=np.float64))
 
 
 def _power_batch(Q: Array, A: Array) -> Array:
     V = Q[..., 1:]
-    R = np.sqrt(np.einsum("...i,...i->...", V, V))
+    R = _norm3(V)
     N = np.hypot(Q[..., 0], R)
     if not np.all(N > 0.0):
         raise ValueError("power of the zero quaternion is undefined")
@@ -298,8 +306,8 @@ def _power_batch(Q: Array, A: Array) -> Array:
     scale = N**A
     AT = A * T
     has_axis = R > 0.0
-    S = np.where(has_axis, scale * np.sin(AT) / np.where(has_axis, R, 1.0), 0.0)
-    vec = np.where(has_axis[..., None], S[..., None] * V, 0.0)
+    S = scale * np.sin(AT)
+    vec = np.where(has_axis[..., None], S[..., None] * (V / np.where(has_axis, R, 1.0)[..., None]), 0.0)
     vec[..., 0] = np.where(has_axis, vec[..., 0], scale * np.sin(AT))
     return np.concatenate(((scale * np.cos(AT))[..., None], vec), axis=-1)
 
@@ -320,8 +328,13 @@ def rotate(q: Array | QuatIn, v: Array | Sequence[float]) -> Vec3 | Array:
         w, x, y, z = q
         px, py, pz = v
         n2 = w * w + x * x + y * y + z * z
-        if not (n2 > 0.0):
-            raise ValueError("cannot rotate by the zero quaternion")
+        if not (1e-200 < n2 < 1e200):
+            # |q|^2 under- or overflows: rescale q first (the rotation does not depend on |q|).
+            n = math.hypot(w, x, y, z)
+            if not (n > 0.0) or n == math.inf:
+                raise ValueError("cannot rotate by the zero quaternion")
+            w, x, y, z = w / n, x / n, y / n, z / n
+            n2 = 1.0
         k = 2.0 / n2
         # c = u x p
         cx = y * pz - z * py
