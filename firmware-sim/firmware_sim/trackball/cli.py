@@ -54,7 +54,12 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
     b.add_argument("--interface", type=int, default=0, help="USB interface number (default 0)")
     b.add_argument("--node", type=int, default=0, help="hidraw node number N for /dev/hidrawN (default 0)")
     b.add_argument("--report-id", type=int, help="input report to encode (default: the one with X and Y)")
-    b.add_argument("--start-delay-ms", type=int, default=200, help="delay before the first report (200)")
+    b.add_argument(
+        "--start-delay-ms",
+        type=int,
+        default=500,
+        help="delay before the first report, from program start (500)",
+    )
     b.add_argument("--min-gap-ms", type=int, default=1, help="minimum spacing of reports (1; see umockdev)")
     b.set_defaults(func=_build)
 

@@ -14,7 +14,9 @@ umockdev caveats (umockdev 0.17): a script record's delay counts whole milliseco
 record, and the device is a byte stream, not a datagram queue: records that are due before the reader
 reads come back concatenated in one ``read()`` (real hidraw returns one report per read). Records are
 therefore spaced by at least ``min_gap_ms`` (default 1 ms) and readers should split by report length.
-The script clock starts when the program opens the node. Unplug cannot be scripted (use the fake backend).
+The script clock starts with the program umockdev-run starts, not when it opens the node: records due
+before the program opens it are already queued then (hence ``start_delay_ms``). Unplug cannot be
+scripted (use the fake backend).
 """
 
 from __future__ import annotations
@@ -163,7 +165,7 @@ def script_bytes(dev: FixtureDevice, start_delay_ms: int, min_gap_ms: int) -> by
 def write_fixture(
     out_dir: str | Path,
     devices: Sequence[FixtureDevice],
-    start_delay_ms: int = 200,
+    start_delay_ms: int = 500,
     min_gap_ms: int = 1,
 ) -> Path:
     """Write the testbed files into ``out_dir`` (created); returns the path of ``fixture.json``."""

@@ -173,7 +173,7 @@ def test_build_from_recording_uses_its_descriptor_and_ids(
         2,
     )
     assert (out / "hidraw0.script").read_bytes() == (
-        b"d 0 /dev/hidraw0\nr 200 ^@^E\xfd^@^@\nr 250 ^A^@^@^@^B\n"
+        b"d 0 /dev/hidraw0\nr 500 ^@^E\xfd^@^@\nr 250 ^A^@^@^@^B\n"
     )
     capsys.readouterr()
     rec.write_text(f"R: 75 {rd}\nE: 000100.000000 4 00 05 fd 00\n")
