@@ -1,16 +1,123 @@
-"""``bridge replay``: placeholder until its issue lands."""
+"""``bridge replay FILE --dry-run``: preview an orientation tour as CSV (and a plot).
+
+The dry run samples the interpolated orientation path at ``t = t0 + k / HZ`` for every ``k`` with
+``t <= t_last`` and writes ``t,qw,qx,qy,qz,pan_deg,tilt_deg`` rows. It is the path itself: no speed
+or joint limits are applied. Live replay on the servos needs the servo bus and is not available yet;
+without ``--dry-run`` the command refuses (exit 2) and nothing moves.
+"""
 
 from __future__ import annotations
 
 import argparse
-from typing import Any
+import importlib.util
+import logging
+import math
+import sys
+from pathlib import Path
+from typing import IO, Any
+
+from bridge.errors import InputError
+
+log = logging.getLogger(__name__)
+
+CSV_HEADER = "t,qw,qx,qy,qz,pan_deg,tilt_deg"
+PLOT_INSTALL_HINT = (
+    "--plot needs matplotlib, which is an optional extra: install it with `uv sync --extra plot` "
+    "(or `pip install 'bridge[plot]'`)"
+)
+
+
+def _positive_rate(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (value > 0.0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"must be a positive number of Hz, got {text!r}")
+    return value
 
 
 def register(sub: argparse._SubParsersAction[Any]) -> None:
-    p = sub.add_parser("replay", help="(not yet implemented)")
+    p = sub.add_parser(
+        "replay",
+        help="replay an orientation tour (keyframes); --dry-run previews it as CSV",
+        description=(
+            "Replay orientation keyframes (CSV t,qw,qx,qy,qz or t,pan_deg,tilt_deg; JSON Lines "
+            '{"t":..,"q":[w,x,y,z]} or {"t":..,"pan_deg":..,"tilt_deg":..}). With --dry-run, sample the '
+            "interpolated path at t0 + k/HZ up to the last keyframe and write CSV "
+            f"({CSV_HEADER}) to stdout or --output; nothing moves."
+        ),
+    )
+    p.add_argument("file", metavar="FILE", help="keyframe file (.csv or .jsonl)")
+    p.add_argument("--dry-run", action="store_true", help="sample the path and write CSV; touch no servo")
+    p.add_argument("--rate", type=_positive_rate, default=50.0, metavar="HZ", help="sample rate (default 50)")
+    p.add_argument(
+        "--interp",
+        choices=("slerp", "nlerp", "squad"),
+        default="slerp",
+        help="slerp (default) or nlerp between neighbours, or squad (C1 spline through all keyframes)",
+    )
+    p.add_argument("--output", "-o", metavar="OUT.csv", help="write the CSV here instead of stdout")
+    p.add_argument(
+        "--plot", metavar="OUT.png", help="also write a PNG: pan/tilt over time and the path on the sphere"
+    )
     p.set_defaults(func=_run)
 
 
+def write_csv(samples: Any, out: IO[str]) -> None:
+    """Write the dry-run CSV (header exactly ``t,qw,qx,qy,qz,pan_deg,tilt_deg``)."""
+    out.write(CSV_HEADER + "\n")
+    deg = math.degrees
+    rows = zip(
+        samples.t.tolist(), samples.q.tolist(), samples.pan.tolist(), samples.tilt.tolist(), strict=True
+    )
+    out.writelines(
+        f"{t!r},{q[0]!r},{q[1]!r},{q[2]!r},{q[3]!r},{deg(p)!r},{deg(k)!r}\n" for t, q, p, k in rows
+    )
+
+
 def _run(args: argparse.Namespace) -> int:
-    print("bridge replay: not yet implemented")
-    return 1
+    if not args.dry_run:
+        raise InputError(
+            "live replay on servos is not available yet (it needs the servo bus); "
+            "use --dry-run to preview the tour"
+        )
+    # Checked before any work, so nothing is half-written when the extra is missing.
+    if args.plot is not None and importlib.util.find_spec("matplotlib") is None:
+        raise InputError(PLOT_INSTALL_HINT)
+
+    from bridge.keyframes import load_keyframes
+    from bridge.tour import sample
+
+    keyframes = load_keyframes(args.file)
+    samples = sample(keyframes, args.rate, args.interp)
+    log.info(
+        "%s: %d keyframes, %d samples at %g Hz (%s)",
+        args.file,
+        len(keyframes),
+        len(samples.t),
+        args.rate,
+        args.interp,
+    )
+    if args.output is None:
+        write_csv(samples, sys.stdout)
+    else:
+        out_path = Path(args.output)
+        try:
+            with out_path.open("w", encoding="utf-8", newline="") as fh:
+                write_csv(samples, fh)
+        except OSError as exc:
+            raise InputError(f"{args.output}: cannot write: {exc.strerror}") from None
+    if args.plot is not None:
+        from bridge.plot import plot_tour
+
+        try:
+            plot_tour(
+                samples,
+                keyframes,
+                Path(args.plot),
+                title=f"{Path(args.file).name} ({args.interp}, {args.rate:g} Hz)",
+            )
+        except OSError as exc:
+            raise InputError(f"{args.plot}: cannot write: {exc.strerror}") from None
+    return 0

@@ -1,0 +1,207 @@
+"""Orientation keyframes (camera tours): parsing CSV and JSON Lines files.
+
+Formats (one keyframe per line, times in seconds, strictly increasing):
+
+- CSV with a header naming the columns, either ``t,qw,qx,qy,qz`` (a scalar-first quaternion, camera ->
+  world) or ``t,pan_deg,tilt_deg``. Columns may come in any order; other columns are ignored. Blank lines
+  and lines starting with ``#`` are skipped.
+- JSON Lines, one object per line: ``{"t": 0.0, "q": [w, x, y, z]}`` or
+  ``{"t": 0.0, "pan_deg": 10, "tilt_deg": 5}``. Blank lines are skipped.
+
+Quaternions are normalized on load. Every problem (a zero quaternion, a value that is not a finite number,
+a missing column or key, a time that does not increase, an empty file) raises :class:`InputError` whose
+message starts with ``FILE:LINE:``.
+
+Parsing is pure (text in, keyframes out); :func:`load_keyframes` is the only function here that reads a file.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from bridge.errors import InputError
+from bridge.rotation.gimbal import quat_from_pan_tilt
+from bridge.rotation.quaternion import Quat
+
+QUAT_COLUMNS = ("t", "qw", "qx", "qy", "qz")
+PAN_TILT_COLUMNS = ("t", "pan_deg", "tilt_deg")
+
+
+@dataclass(frozen=True)
+class Keyframes:
+    """A tour: strictly increasing times (s) and unit quaternions (camera -> world), as given."""
+
+    times: tuple[float, ...]
+    quats: tuple[Quat, ...]
+    source: str
+
+    def __len__(self) -> int:
+        return len(self.times)
+
+
+def _number(text: object, where: str, field: str) -> float:
+    if isinstance(text, bool) or not isinstance(text, (int, float, str)):
+        raise InputError(f"{where}: {field} is not a number: {text!r}")
+    try:
+        value = float(text)
+    except ValueError:
+        raise InputError(f"{where}: {field} is not a number: {text!r}") from None
+    if not math.isfinite(value):
+        raise InputError(f"{where}: {field} is not a finite number: {text!r}")
+    return value
+
+
+def _unit(q: tuple[float, float, float, float], where: str) -> Quat:
+    n = math.hypot(*q)
+    if not n > 0.0 or not math.isfinite(n):
+        raise InputError(f"{where}: the quaternion {list(q)} is zero and is no orientation")
+    w, x, y, z = q
+    return (w / n, x / n, y / n, z / n)
+
+
+class _Builder:
+    def __init__(self, source: str) -> None:
+        self.source = source
+        self.times: list[float] = []
+        self.quats: list[Quat] = []
+
+    def add(self, lineno: int, t: float, q: Quat) -> None:
+        where = f"{self.source}:{lineno}"
+        if self.times and not t > self.times[-1]:
+            raise InputError(
+                f"{where}: time {t:g} does not increase (previous keyframe at {self.times[-1]:g})"
+            )
+        self.times.append(t)
+        self.quats.append(q)
+
+    def build(self) -> Keyframes:
+        if not self.times:
+            raise InputError(f"{self.source}: no keyframes")
+        return Keyframes(tuple(self.times), tuple(self.quats), self.source)
+
+
+def _pan_tilt(pan_deg: float, tilt_deg: float) -> Quat:
+    return quat_from_pan_tilt(math.radians(pan_deg), math.radians(tilt_deg))
+
+
+def parse_csv(text: str, source: str) -> Keyframes:
+    """Parse CSV keyframes (see the module docstring). ``source`` names the file in errors."""
+    lines = text.splitlines()
+    builder = _Builder(source)
+    header: list[str] | None = None
+    columns: dict[str, int] = {}
+    quat_form = False
+    wanted: tuple[str, ...]
+    for lineno, line in enumerate(lines, start=1):
+        stripped = line.strip()
+        if not stripped or stripped.startswith("#"):
+            continue
+        where = f"{source}:{lineno}"
+        try:
+            cells = [c.strip() for c in next(csv.reader([line]))]
+        except csv.Error as exc:
+            raise InputError(f"{where}: {exc}") from None
+        if header is None:
+            header = [c.lower() for c in cells]
+            columns = {name: i for i, name in enumerate(header)}
+            if "t" not in columns:
+                raise InputError(
+                    f"{where}: missing column 't' (header must be t,qw,qx,qy,qz or t,pan_deg,tilt_deg)"
+                )
+            if any(c in columns for c in QUAT_COLUMNS[1:]):
+                quat_form = True
+                wanted = QUAT_COLUMNS
+            elif any(c in columns for c in PAN_TILT_COLUMNS[1:]):
+                wanted = PAN_TILT_COLUMNS
+            else:
+                raise InputError(
+                    f"{where}: header must be t,qw,qx,qy,qz or t,pan_deg,tilt_deg, got {','.join(cells)}"
+                )
+            for name in wanted:
+                if name not in columns:
+                    raise InputError(f"{where}: missing column {name!r}")
+            continue
+        if len(cells) < len(header):
+            missing = header[len(cells)]
+            raise InputError(f"{where}: missing column {missing!r} ({len(cells)} of {len(header)} values)")
+        if len(cells) > len(header):
+            raise InputError(f"{where}: {len(cells)} values for {len(header)} columns")
+        t = _number(cells[columns["t"]], where, "t")
+        if quat_form:
+            w, x, y, z = (_number(cells[columns[c]], where, c) for c in QUAT_COLUMNS[1:])
+            q = _unit((w, x, y, z), where)
+        else:
+            pan = _number(cells[columns["pan_deg"]], where, "pan_deg")
+            tilt = _number(cells[columns["tilt_deg"]], where, "tilt_deg")
+            q = _pan_tilt(pan, tilt)
+        builder.add(lineno, t, q)
+    if header is None:
+        raise InputError(f"{source}: empty file (expected a header t,qw,qx,qy,qz or t,pan_deg,tilt_deg)")
+    return builder.build()
+
+
+def parse_jsonl(text: str, source: str) -> Keyframes:
+    """Parse JSON Lines keyframes (see the module docstring). ``source`` names the file in errors."""
+    builder = _Builder(source)
+    for lineno, line in enumerate(text.splitlines(), start=1):
+        if not line.strip():
+            continue
+        where = f"{source}:{lineno}"
+        try:
+            obj = json.loads(line)
+        except json.JSONDecodeError as exc:
+            raise InputError(f"{where}: not valid JSON: {exc.msg}") from None
+        if not isinstance(obj, dict):
+            raise InputError(f"{where}: expected a JSON object, got {type(obj).__name__}")
+        if "t" not in obj:
+            raise InputError(f"{where}: missing key 't'")
+        t = _number(obj["t"], where, "t")
+        if "q" in obj:
+            raw = obj["q"]
+            if not isinstance(raw, list) or len(raw) != 4:
+                raise InputError(f"{where}: q must be a list of 4 numbers [w, x, y, z], got {raw!r}")
+            w, x, y, z = (_number(v, where, f"q[{i}]") for i, v in enumerate(raw))
+            q = _unit((w, x, y, z), where)
+        elif "pan_deg" in obj or "tilt_deg" in obj:
+            for key in ("pan_deg", "tilt_deg"):
+                if key not in obj:
+                    raise InputError(f"{where}: missing key {key!r}")
+            q = _pan_tilt(
+                _number(obj["pan_deg"], where, "pan_deg"), _number(obj["tilt_deg"], where, "tilt_deg")
+            )
+        else:
+            raise InputError(f"{where}: missing key 'q' (or 'pan_deg' and 'tilt_deg')")
+        builder.add(lineno, t, q)
+    return builder.build()
+
+
+def parse_keyframes(text: str, source: str) -> Keyframes:
+    """Parse keyframes, choosing the format by the file name (``.csv``, ``.jsonl``/``.ndjson``/``.json``)
+    or, for other names, by the first non-blank character (``{`` means JSON Lines)."""
+    suffix = Path(source).suffix.lower()
+    if suffix == ".csv":
+        return parse_csv(text, source)
+    if suffix in (".jsonl", ".ndjson", ".json"):
+        return parse_jsonl(text, source)
+    first = next((line.lstrip()[:1] for line in text.splitlines() if line.strip()), "")
+    return parse_jsonl(text, source) if first == "{" else parse_csv(text, source)
+
+
+def load_keyframes(path: str | Path) -> Keyframes:
+    """Read and parse a keyframe file; unreadable files raise :class:`InputError` naming them."""
+    source = str(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError(f"{source}: no such file") from None
+    except IsADirectoryError:
+        raise InputError(f"{source}: is a directory, not a keyframe file") from None
+    except UnicodeDecodeError:
+        raise InputError(f"{source}: not a UTF-8 text file") from None
+    except OSError as exc:
+        raise InputError(f"{source}: cannot read: {exc.strerror}") from None
+    return parse_keyframes(text, source)

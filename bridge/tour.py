@@ -1,0 +1,78 @@
+"""Sampling a keyframe tour: the orientation path itself (no speed or joint limits).
+
+Pure and batch: times and quaternions are numpy arrays, one vectorised interpolation per call.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from bridge.keyframes import Keyframes
+from bridge.rotation.gimbal import pan_tilt_from_quat, unwrap_pan
+from bridge.rotation.interpolation import make_continuous, nlerp, slerp, squad, squad_controls
+from bridge.rotation.quaternion import Array
+
+Interp = Literal["slerp", "nlerp", "squad"]
+INTERPOLATIONS: tuple[Interp, ...] = ("slerp", "nlerp", "squad")
+
+
+@dataclass(frozen=True)
+class Samples:
+    """Sampled path: times (s), quaternions (n, 4), pan and tilt (rad, pan continuous)."""
+
+    t: Array
+    q: Array
+    pan: Array
+    tilt: Array
+
+
+def sample_times(t0: float, t_last: float, rate_hz: float) -> Array:
+    """``t0 + k / rate_hz`` for every integer ``k >= 0`` with ``t <= t_last`` (computed exactly so)."""
+    if not (rate_hz > 0.0 and math.isfinite(rate_hz)):
+        raise ValueError(f"rate must be a positive finite number, got {rate_hz}")
+    n = max(0, math.floor((t_last - t0) * rate_hz))
+    while t0 + (n + 1) / rate_hz <= t_last:
+        n += 1
+    while n > 0 and t0 + n / rate_hz > t_last:
+        n -= 1
+    k = np.arange(n + 1, dtype=np.float64)
+    result: Array = t0 + k / rate_hz
+    return result
+
+
+def sample(keyframes: Keyframes, rate_hz: float, interp: Interp = "slerp") -> Samples:
+    """Sample the tour at ``rate_hz`` from its first to its last keyframe.
+
+    Keyframe signs are made continuous first, so neighbours that flip sign (the same orientation
+    written as ``-q``) still take the short way, and the output quaternions are sign-continuous.
+    ``slerp`` and ``nlerp`` interpolate between neighbours; ``squad`` runs Shoemake's C1 spline
+    through all keyframes.
+    """
+    times = np.asarray(keyframes.times, dtype=np.float64)
+    keys = make_continuous(np.asarray(keyframes.quats, dtype=np.float64))
+    t = sample_times(float(times[0]), float(times[-1]), rate_hz)
+    if len(times) == 1:
+        q = np.broadcast_to(keys[0], (len(t), 4)).copy()
+    else:
+        seg = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 2)
+        t_a = times[seg]
+        t_b = times[seg + 1]
+        alpha = (t - t_a) / (t_b - t_a)
+        q0 = keys[seg]
+        q1 = keys[seg + 1]
+        if interp == "slerp":
+            q = slerp(q0, q1, alpha)
+        elif interp == "nlerp":
+            q = nlerp(q0, q1, alpha)
+        elif interp == "squad":
+            ctrl = squad_controls(keys)
+            q = squad(q0, q1, ctrl[seg], ctrl[seg + 1], alpha)
+        else:
+            raise ValueError(f"unknown interpolation {interp!r}")
+    pt = pan_tilt_from_quat(q)
+    pan = unwrap_pan(pt[..., 0])
+    return Samples(t=t, q=q, pan=pan, tilt=pt[..., 1].copy())
