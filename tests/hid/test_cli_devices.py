@@ -112,3 +112,40 @@ def test_devices_real_hidraw_under_umockdev(tmp_path: Path) -> None:
     assert [(r["path"], r["vendor_id"], r["product_id"], r["product"], r["serial"]) for r in got["hid"]] == [
         ("/dev/hidraw5", "047d", "2041", "SlimBlade Trackball", "KS1")
     ]
+
+
+def test_udev_rules() -> None:
+    from bridge.hid.udev import hidraw_rule, ignore_cursor_rule
+
+    assert hidraw_rule(0x046D, 0xC52B) == (
+        'KERNEL=="hidraw*", ATTRS{idVendor}=="046d", ATTRS{idProduct}=="c52b", TAG+="uaccess"'
+    )
+    assert hidraw_rule(0x046D, 0xC52B, group="bridge") == (
+        'KERNEL=="hidraw*", ATTRS{idVendor}=="046d", ATTRS{idProduct}=="c52b", GROUP="bridge", MODE="0660"'
+    )
+    assert hidraw_rule(0x046D, 0xB010, bluetooth=True) == (
+        'KERNEL=="hidraw*", KERNELS=="0005:046D:B010.*", TAG+="uaccess"'
+    )
+    assert ignore_cursor_rule(0x047D, 0x2041) == (
+        'ACTION=="add|change", SUBSYSTEM=="input", KERNEL=="event*", ATTRS{idVendor}=="047d", '
+        'ATTRS{idProduct}=="2041", ENV{LIBINPUT_IGNORE_DEVICE}="1"'
+    )
+    with pytest.raises(ValueError, match=r"^vendor ID 65536 is outside 0..0xffff$"):
+        hidraw_rule(0x10000, 1)
+
+
+def test_bluetooth_device_gets_the_uhid_rule(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    backend = FakeHidBackend()
+    p = backend.add_device(
+        FakeDeviceSpec(SLIMBLADE, 0x046D, 0xB010, "Bluetooth Mouse M557", "Logitech", bus_type=2)
+    )
+    backend.deny_access(p)
+    monkeypatch.setattr(devices_cli, "_hid_enumerate", backend.enumerate)
+    monkeypatch.setattr(devices_cli, "_access", backend.access)
+    monkeypatch.setattr(devices_cli, "_comports", list)
+    assert main(["devices", "--json"]) == 0
+    (row,) = json.loads(capsys.readouterr().out)["hid"]
+    assert (row["bus"], row["readable"]) == ("bluetooth", False)
+    assert row["hint"] == 'udev rule: KERNEL=="hidraw*", KERNELS=="0005:046D:B010.*", TAG+="uaccess"'
