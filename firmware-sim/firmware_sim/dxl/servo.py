@@ -505,12 +505,40 @@ class Servo:
         return ErrorNumber.NONE
 
     def write(self, address: int, data: bytes, now: float) -> int:
-        """Write instruction: check, then apply with side effects. Returns the error number."""
-        err = self.check_write(address, data)
-        if err:
-            return err
-        self._apply_write(address, data, now)
+        """Write instruction: check, then apply with side effects. Returns the error number.
+
+        Bytes written to Indirect Data go to the address their Indirect Address points at, with that
+        item's checks and side effects (a Goal Position packed into indirect data moves the servo)."""
+        runs = self._runs(address, data)
+        for a, d in runs:
+            err = self.check_write(a, d)
+            if err:
+                return err
+        for a, d in runs:
+            self._apply_write(a, d, now)
         return ErrorNumber.NONE
+
+    def _runs(self, address: int, data: bytes) -> list[tuple[int, bytes]]:
+        """The write as runs of consecutive destination addresses (indirect data resolved)."""
+        end = address + len(data)
+        if not any(fd < end and address < fd + n for _, fd, n in self.spec.indirect_address):
+            return [(address, data)]
+        runs: list[tuple[int, bytes]] = []
+        start = -2
+        buf = bytearray()
+        prev = -2
+        for i, a in enumerate(range(address, end)):
+            target = self._indirect_target(a)
+            dest = a if target is None else target
+            if buf and dest == prev + 1:
+                buf.append(data[i])
+            else:
+                if buf:
+                    runs.append((start, bytes(buf)))
+                start, buf = dest, bytearray((data[i],))
+            prev = dest
+        runs.append((start, bytes(buf)))
+        return runs
 
     def _apply_write(self, address: int, data: bytes, now: float) -> None:
         mem = self.mem
@@ -518,15 +546,6 @@ class Servo:
         self._sample(now)
         old_mode = mem[A_OPERATING_MODE]
         torque_before = mem[A_TORQUE]
-        # indirect data: the byte goes to the address it points at
-        indirect = self.spec.indirect_address
-        if indirect and end > indirect[0][1]:
-            for i, a in enumerate(range(address, end)):
-                target = self._indirect_target(a)
-                if target is not None and 0 <= target < self.spec.table_size:
-                    item = self.spec.item_at(target)
-                    if item is not None and item.writable and not (mem[A_TORQUE] and target < EEPROM_END):
-                        mem[target] = data[i]
         mem[address:end] = data
         if any(a in _SETTINGS_SPAN for a in range(address, end)):
             self._settings = None
@@ -586,9 +605,10 @@ class Servo:
         self._sample(now)
 
     def reg_write(self, address: int, data: bytes) -> int:
-        err = self.check_write(address, data)
-        if err:
-            return err
+        for a, d in self._runs(address, data):
+            err = self.check_write(a, d)
+            if err:
+                return err
         self._registered = (address, bytes(data))
         self.mem[A_REGISTERED] = 1
         return ErrorNumber.NONE
@@ -599,8 +619,4 @@ class Servo:
         address, data = self._registered
         self._registered = None
         self.mem[A_REGISTERED] = 0
-        err = self.check_write(address, data)  # the state may have changed since Reg Write
-        if err:
-            return err
-        self._apply_write(address, data, now)
-        return ErrorNumber.NONE
+        return self.write(address, data, now)  # checked again: the state may have changed since

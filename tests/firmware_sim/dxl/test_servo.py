@@ -315,3 +315,22 @@ def test_eeprom_persistence_round_trip() -> None:
         Servo(XL430_W250).load_eeprom(image)
     with pytest.raises(ValueError, match="EEPROM image is 10 bytes, expected 64"):
         t.load_eeprom(bytes(10))
+
+
+def test_goal_position_packed_into_indirect_data_moves_the_servo() -> None:
+    s = Servo(XC330_M288)  # indirect address 1-20 at 168, data at 208 (firmware 52)
+    for k in range(4):
+        assert s.write(168 + 2 * k, u16(116 + k), 0.0) == 0  # Indirect Data 1-4 -> Goal Position
+    assert s.write(176, u16(64), 0.0) == 0  # Indirect Data 5 -> Torque Enable
+    assert s.write(212, b"\x01", 0.0) == 0
+    assert s.torque_enabled
+    assert s.write(208, i32(5000), 0.0) == ErrorNumber.DATA_LIMIT  # the target's limit applies
+    assert s.write(208, i32(3000), 0.0) == 0
+    assert s.value("Goal Position") == 3000
+    s.advance(5.0)
+    assert s.value("Present Position") == 3000
+    assert s.read(208, 4) == (0, i32(3000))
+    assert s.write(210, u16(0), 0.0) == ErrorNumber.DATA_LENGTH  # half of Goal Position
+    assert s.reg_write(208, i32(2500)) == 0
+    assert s.action(5.0) == 0
+    assert s.value("Goal Position") == 2500
