@@ -65,15 +65,18 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
 
 
 def write_csv(samples: Any, out: IO[str]) -> None:
-    """Write the dry-run CSV (header exactly ``t,qw,qx,qy,qz,pan_deg,tilt_deg``)."""
+    """Write the dry-run CSV (header exactly ``t,qw,qx,qy,qz,pan_deg,tilt_deg``).
+
+    Floats use Python's shortest round-trip repr; ``+ 0.0`` turns negative zeros into ``0.0``.
+    """
+    import numpy as np
+
     out.write(CSV_HEADER + "\n")
-    deg = math.degrees
-    rows = zip(
-        samples.t.tolist(), samples.q.tolist(), samples.pan.tolist(), samples.tilt.tolist(), strict=True
-    )
-    out.writelines(
-        f"{t!r},{q[0]!r},{q[1]!r},{q[2]!r},{q[3]!r},{deg(p)!r},{deg(k)!r}\n" for t, q, p, k in rows
-    )
+    q = (samples.q + 0.0).tolist()
+    pan = (np.degrees(samples.pan) + 0.0).tolist()
+    tilt = (np.degrees(samples.tilt) + 0.0).tolist()
+    rows = zip(samples.t.tolist(), q, pan, tilt, strict=True)
+    out.writelines(f"{t!r},{r[0]!r},{r[1]!r},{r[2]!r},{r[3]!r},{p!r},{k!r}\n" for t, r, p, k in rows)
 
 
 def _run(args: argparse.Namespace) -> int:
