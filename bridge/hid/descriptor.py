@@ -8,6 +8,8 @@ Semantics follow the Linux HID core (``drivers/hid/hid-core.c``), which is what 
 against:
 
 - Short items (1, 2 or 4 data bytes) and long items (prefix ``0xFE``, skipped: no long item is defined).
+  Unknown main item tags (such as trailing ``0x00`` padding) and reserved item types are ignored, as
+  Linux does; an unknown global item tag is an error, as in Linux.
 - Global items with Push/Pop; the Report ID is a global item and is pushed too.
 - Logical/Physical Minimum are signed; the Maximum is signed only when its Minimum is negative
   (``15 00 26 ff 00`` is 0..255, ``15 81 25 7f`` is -127..127).
@@ -373,7 +375,7 @@ def parse_descriptor(data: bytes) -> ReportDescriptor:
                     raise DescriptorError("End Collection without an open Collection", item.offset)
                 open_stack.pop()
             else:
-                raise DescriptorError(f"unknown main item tag 0x{item.tag:x}", item.offset)
+                pass  # unknown main item (e.g. trailing 0x00 padding): ignored, as Linux does
             loc = _Locals()
         elif item.type is ItemType.GLOBAL:
             tag = item.tag
@@ -444,7 +446,7 @@ def parse_descriptor(data: bytes) -> ReportDescriptor:
                 loc.usage_min = None
             # designator/string items carry nothing a pointer needs
         else:
-            raise DescriptorError(f"reserved item type (prefix 0x{data[item.offset]:02x})", item.offset)
+            pass  # reserved item type: ignored, as Linux does (hid_parser_reserved)
 
     if open_stack:
         c = collections[open_stack[-1]]

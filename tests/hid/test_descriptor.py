@@ -181,8 +181,7 @@ def test_unit_exponent_nibble_is_signed() -> None:
         ("05 01 a1 01 19 05 29 01 c0", "byte 6: Usage Maximum 0x10001 below Usage Minimum 0x10005"),
         ("05 01 a1 01 76 01 01 95 01 81 02 c0", "byte 9: Report Size 257 exceeds 256 bits"),
         ("05 01 a1 01 a4 a4 a4 a4 a4 c0", "byte 8: Push nested deeper than 4"),
-        ("05 01 0d c0", "byte 2: reserved item type (prefix 0x0d)"),
-        ("05 01 a1 01 f0 c0", "byte 4: unknown main item tag 0xf"),
+        ("05 01 a1 01 f4 c0", "byte 4: unknown global item tag 0xf"),
         ("05 01 a1 01 a8 00 c0", "byte 4: close Delimiter without an open one"),
     ],
 )
@@ -219,3 +218,16 @@ def test_report_ids_and_lengths_match_hidtools(path: Path) -> None:
     ):
         ours = {(-1 if rid is None else rid): rd.report_length(kind, rid) for rid in rd.report_ids(kind)}
         assert ours == {rid: rep.size for rid, rep in reports.items()}
+
+
+def test_unknown_main_items_and_reserved_types_are_ignored_like_linux() -> None:
+    mouse = "05 01 09 02 a1 01 09 30 75 08 95 01 81 06 c0"
+    # an unknown main tag 0xf, a reserved-type item 0x0d and trailing 0x00 padding (main item tag 0)
+    padded = mouse.replace("81 06 c0", "81 06 f0 0d 7f c0 00 00 00")
+
+    def shape(data: str) -> list[tuple[int, int, int, int, tuple[tuple[int, int], ...]]]:
+        return [(f.bit_offset, f.size, f.count, f.flags, f.usages) for f in parse_descriptor(h(data)).fields]
+
+    assert shape(padded) == shape(mouse) == [(0, 8, 1, 6, ((0x010030, 0x010030),))]
+    # like any main item, an unknown one ends the local state: a Usage before it is dropped
+    assert shape(mouse.replace("81 06", "f0 81 06")) == [(0, 8, 1, 6, ())]
