@@ -20,6 +20,12 @@ Which instruction gets which answer (e-manual Protocol 2.0, Status Return Level)
   the host sees a short packet and times out, as on a real bus.
 - A packet with a bad CRC addressed to a servo's own ID is answered with error 3 (CRC Error), under the
   same Status Return Level rule as the instruction byte it carried; broadcast ones are dropped silently.
+  (The e-manual lists error 3 as "CRC of the sent Packet does not match" without saying when it is sent;
+  answering it when the ID is readable is what makes the error number observable at all.)
+- The status of an instruction goes out under the ID and Return Delay Time the servo had when the packet
+  arrived (a Write that changes the ID is answered from the old one, which the SDK waits for); whether
+  to answer at all is decided by the Status Return Level after the instruction ran. Undefined
+  instructions (and Control Table Backup, 0x20, not simulated) get error 2 (Instruction Error).
 - Servos whose Baud Rate register does not match ``host_baud`` (when given; within 3 %, the UART
   tolerance, which matters for the AX-12A's 2 Mbps/(n+1) rates), servos restarting after a Reboot, and
   X-series servos switched to Protocol 1.0 (register 13) neither see nor answer the packet.

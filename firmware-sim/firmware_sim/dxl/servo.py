@@ -27,6 +27,17 @@ Rules implemented (e-manual X-series control table and Protocol 2.0 error table)
   answer writes with a Data Range error until 98 is written 0.
 - Reboot: the status is sent first (by the bus), then the servo is silent for :attr:`boot_time_s`; RAM
   returns to its defaults, latched errors clear, Present Position restarts inside one revolution.
+
+Choices where the e-manual is silent (so a test can pin them):
+
+- Torque on in a position mode makes Goal Position = Present Position (the servo holds where it is);
+  in velocity mode it starts towards the Goal Velocity already written.
+- Factory Reset while Torque Enable is 1 is refused with an Access error (it rewrites the locked EEPROM).
+- Current (0) and PWM (16) modes are accepted where the model has them, but the shaft just holds: the
+  motion model covers position, extended position, current-based position (as position) and velocity.
+- Indirect Data bytes read and write the byte their Indirect Address points at; a write through them is
+  checked and applied as a write to the target (a Goal Position packed there moves the servo).
+- Present PWM / Current / Load are plausible, not physical: proportional to the present velocity.
 """
 
 from __future__ import annotations
