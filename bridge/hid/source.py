@@ -347,6 +347,8 @@ class HidrawSource:
         self._dev = None
         self._info = None
         self._pending.clear()
+        self._lost_pending = False
+        self._buttons = 0
         self._opened = False
 
     def _drop_device(self, now: float, why: str) -> None:
@@ -416,11 +418,11 @@ class HidrawSource:
         lost = self._lost_pending
         resumed = False
         self._lost_pending = False
-        if lost:
-            acc.release_all()
-        for rep in self._pending:
+        for rep in self._pending:  # read by wait() before anything below
             self._take(rep, acc, raw)
         self._pending.clear()
+        if lost:
+            acc.release_all()
         if self._dev is None and self._opened and not lost:
             now = self._clock.monotonic()
             if now >= self._next_scan:

@@ -347,3 +347,30 @@ def test_numbered_reports_and_other_reports_on_the_node(backend: FakeHidBackend,
     assert (batch.buttons, batch.pressed, batch.released) == (0, 0x8001, 0x8001)
     assert (batch.reports, batch.ignored) == (2, 1)
     assert [e.report_id for e in batch.events] == [2, 2]
+
+
+def test_reports_read_by_wait_before_an_unplug_count_then_buttons_release(
+    backend: FakeHidBackend, clock: FakeClock
+) -> None:
+    p0 = backend.add_device(SLIM_SPEC)
+    src = make_source(backend, clock)
+    src.open()
+    backend.push(p0, slim(buttons=1, dx=2))
+    assert src.wait(0.1)  # this read holds the report until drain()
+    backend.unplug(p0)
+    assert src.wait(0.1)  # the read error
+    batch = src.drain()
+    assert (batch.dx, batch.reports, batch.lost) == (2, 1, True)
+    assert (batch.buttons, batch.pressed, batch.released) == (0, 1, 1)
+
+
+def test_close_forgets_held_buttons(backend: FakeHidBackend, clock: FakeClock) -> None:
+    p0 = backend.add_device(SLIM_SPEC)
+    src = make_source(backend, clock)
+    src.open()
+    backend.push(p0, slim(buttons=2))
+    assert src.drain().buttons == 2
+    src.close()
+    src.open()
+    backend.push(p0, slim(dx=1))
+    assert (src.drain().released, src.drain().buttons) == (0, 0)
