@@ -109,3 +109,17 @@ def test_several_matches_open_the_first_pointer() -> None:
     assert [c.path for c in src.candidates()] == [b"/dev/hidraw1", b"/dev/hidraw0"]
     src.open()
     assert src.device is not None and src.device.path == b"/dev/hidraw1"
+
+
+@pytest.mark.hw
+def test_real_trackball_opens_and_drains(hw_hid: str) -> None:
+    """Opt-in (``--hw-hid VID:PID``): the real device opens, its descriptor parses, a drain works."""
+    src = HidrawSource(parse_selector(hw_hid))
+    src.open()
+    try:
+        assert src.layout is not None and src.device is not None
+        src.wait(0.2)
+        batch = src.drain()
+        assert batch.connected and not batch.lost
+    finally:
+        src.close()
