@@ -335,7 +335,9 @@ class HidrawSource:
             return
         found = self.candidates()
         if not found:
-            raise DeviceNotFoundError(f"no HID device matches {self.selector}")
+            raise DeviceNotFoundError(
+                f"no HID device matches {self.selector} ('bridge devices' lists the connected ones)"
+            )
         if len(found) > 1:
             log.info("%d devices match %s; using %s", len(found), self.selector, found[0].describe())
         self._open_device(found[0])

@@ -84,7 +84,9 @@ def test_monitor_text_with_unplug_and_replug(
 
 def test_monitor_errors(backend: FakeHidBackend, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["hid", "monitor", "--device", "047d:2041"]) == 1
-    assert capsys.readouterr().err == "bridge: error: no HID device matches 047d:2041\n"
+    assert capsys.readouterr().err == (
+        "bridge: error: no HID device matches 047d:2041 ('bridge devices' lists the connected ones)\n"
+    )
     p0 = backend.add_device(spec())
     backend.deny_access(p0)
     monkey_exists = pytest.MonkeyPatch()

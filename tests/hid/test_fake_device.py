@@ -317,7 +317,10 @@ def test_permission_denied_after_replug_is_logged_once_and_retried(
 
 
 def test_open_errors(backend: FakeHidBackend, clock: FakeClock) -> None:
-    with pytest.raises(DeviceNotFoundError, match=r"^no HID device matches 047d:2041$"):
+    with pytest.raises(
+        DeviceNotFoundError,
+        match=r"^no HID device matches 047d:2041 \('bridge devices' lists the connected ones\)$",
+    ):
         make_source(backend, clock).open()
     p0 = backend.add_device(SLIM_SPEC)
     backend.fail_opens(p0)
