@@ -149,7 +149,14 @@ def _run(args: argparse.Namespace) -> int:
     control_path = args.control or f"{args.link}.ctl"
     control = ControlChannel(control_path, server, ControlCommands(server, lambda: bus.servos))
     if store is not None:
-        server.after_activity.append(lambda: store.save_if_changed(slots))
+
+        def persist() -> None:
+            try:
+                store.save_if_changed(slots)
+            except OSError as exc:  # keep serving; the next change tries again
+                log.error("%s: cannot write the state file: %s", args.state, exc)
+
+        server.after_activity.append(persist)
 
     def on_signal(signum: int, frame: FrameType | None) -> None:
         server.stop()
@@ -165,7 +172,7 @@ def _run(args: argparse.Namespace) -> int:
     finally:
         control.close()
         if store is not None:
-            store.save_if_changed(slots)
+            store.save_if_changed(slots, durable=True)
         for s, handler in old.items():
             signal.signal(s, handler)
     sys.stdout.flush()

@@ -7,8 +7,9 @@ stays its key even if the host writes a new ID into its EEPROM)::
      "servos": {"1": {"model": "XL430-W250", "eeprom": "<hex of addresses 0..63>"}}}
 
 It is read once at start (a missing file means factory state) and rewritten atomically (temporary file,
-fsync, rename) whenever an EEPROM byte changes and on exit, so a killed simulator leaves either the old
-or the new file, never half of one.
+then rename) whenever an EEPROM byte changes, so a killed simulator leaves either the old or the new
+file, never half of one. Only the final write on exit is fsync'ed: an fsync inside the serving loop can
+stall for tens of milliseconds on a busy disk, longer than a host waits for a reply.
 """
 
 from __future__ import annotations
@@ -40,10 +41,13 @@ class EepromStore:
         self.path = Path(path)
         self.models = dict(models)
         self._saved: dict[int, bytes] | None = None
+        self._unsynced = False  # written since the last fsync
         self._other: dict[str, Any] = {}  # entries for servos not on this bus, written back unchanged
 
     def read(self) -> dict[int, bytes]:
         """The stored EEPROM images by slot ({} if there is no file); SimInputError naming the field."""
+        if not self.path.parent.is_dir():
+            raise SimInputError(f"{self.path}: directory {self.path.parent} does not exist")
         try:
             text = self.path.read_text(encoding="utf-8")
         except FileNotFoundError:
@@ -98,15 +102,23 @@ class EepromStore:
         self._saved = {slot: servos[slot].eeprom_bytes() for slot in servos}
         return len(images)
 
-    def save_if_changed(self, servos: Mapping[int, EepromHolder]) -> bool:
-        """Write the file if any EEPROM differs from what was last read or written; True if written."""
+    def save_if_changed(self, servos: Mapping[int, EepromHolder], durable: bool = False) -> bool:
+        """Write the file if any EEPROM differs from what was last read or written; True if written.
+        ``durable`` also fsyncs it (on exit)."""
         current = {slot: servos[slot].eeprom_bytes() for slot in servos}
         if current == self._saved:
+            if durable and self._unsynced:
+                fd = os.open(self.path, os.O_RDONLY)
+                try:
+                    os.fsync(fd)
+                finally:
+                    os.close(fd)
+                self._unsynced = False
             return False
-        self._write(current)
+        self._write(current, durable)
         return True
 
-    def _write(self, images: Mapping[int, bytes]) -> None:
+    def _write(self, images: Mapping[int, bytes], durable: bool = False) -> None:
         doc: dict[str, Any] = {"format": FORMAT, "version": VERSION, "servos": dict(self._other)}
         for slot in sorted(images):
             doc["servos"][str(slot)] = {"model": self.models[slot], "eeprom": images[slot].hex()}
@@ -114,8 +126,10 @@ class EepromStore:
         with open(tmp, "w", encoding="utf-8") as f:
             json.dump(doc, f, indent=1)
             f.write("\n")
-            f.flush()
-            os.fsync(f.fileno())
+            if durable:
+                f.flush()
+                os.fsync(f.fileno())
         os.replace(tmp, self.path)
         self._saved = dict(images)
+        self._unsynced = not durable
         log.info("EEPROM state written to %s", self.path)

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
 import threading
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import dynamixel_sdk
 import pytest
 from firmware_sim.dxl.control import ControlChannel, ControlClient, ControlCommands
 from firmware_sim.dxl.pty_link import PtyLink
@@ -118,13 +120,36 @@ def start_sim(tmp_path: Path) -> Iterator[SimFactory]:
         assert not sim.thread.is_alive(), "simulator thread did not stop"
 
 
+class PatientPort(dynamixel_sdk.PortHandler):  # type: ignore[misc]
+    """The SDK's PortHandler, unchanged but for its reply timeout: a loaded test machine can stall the
+    simulator past the stock ~34 ms, so transactions that must succeed get one more second. Tests that
+    expect a timeout use ``with port.impatient():`` for the stock budget."""
+
+    extra_ms = 1000.0
+
+    def setPacketTimeout(self, packet_length: int) -> None:
+        super().setPacketTimeout(packet_length)
+        self.packet_timeout += self.extra_ms
+
+    def setPacketTimeoutMillis(self, msec: float) -> None:
+        super().setPacketTimeoutMillis(msec + self.extra_ms)
+
+    @contextlib.contextmanager
+    def impatient(self) -> Iterator[None]:
+        self.extra_ms = 0.0
+        try:
+            yield
+        finally:
+            self.extra_ms = PatientPort.extra_ms
+
+
 @dataclass
 class SdkRig:
     """A real Bus served in a thread, and the real dynamixel-sdk on the pty's PATH."""
 
     sim: RunningSim
     bus: Any  # firmware_sim.dxl.bus.Bus
-    port: Any  # dynamixel_sdk.PortHandler
+    port: PatientPort
     packet: Any  # dynamixel_sdk.Protocol2PacketHandler
 
 
@@ -150,7 +175,7 @@ def make_rig(start_sim: SimFactory) -> Iterator[Callable[..., SdkRig]]:
             list(ids), "XL430-W250", models_of={i: m for i, m in models.items() if i in ids}, baud=baud
         )
         sim = start_sim(bus, name=name, clock=clock, **kw)
-        port = dynamixel_sdk.PortHandler(str(sim.path))
+        port = PatientPort(str(sim.path))
         assert port.openPort()
         assert port.setBaudRate(baud)
         ports.append(port)

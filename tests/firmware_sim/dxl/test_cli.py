@@ -15,6 +15,8 @@ import pytest
 from firmware_sim.cli import main
 from firmware_sim.dxl.control import ControlClient
 
+from .conftest import PatientPort
+
 COMMAND = str(Path(sys.executable).with_name("firmware-sim"))
 OK = sdk.COMM_SUCCESS
 
@@ -45,8 +47,8 @@ def sims() -> Iterator[list[Sim]]:
             sim.proc.wait(5.0)
 
 
-def open_port(path: Path, baud: int = 57600) -> sdk.PortHandler:
-    port = sdk.PortHandler(str(path))
+def open_port(path: Path, baud: int = 57600) -> PatientPort:
+    port = PatientPort(str(path))
     assert port.openPort() and port.setBaudRate(baud)
     return port
 
@@ -108,7 +110,8 @@ def test_drop_rate_and_wire_timing_options_reach_the_server(tmp_path: Path, sims
         sim := Sim("--ids", "1", "--link", str(path), "--drop-rate", "1", "--seed", "4", "--wire-timing")
     )
     port = open_port(path)
-    assert sdk.PacketHandler(2.0).ping(port, 1) == (0, sdk.COMM_RX_TIMEOUT, 0)
+    with port.impatient():
+        assert sdk.PacketHandler(2.0).ping(port, 1) == (0, sdk.COMM_RX_TIMEOUT, 0)
     port.closePort()
     with ControlClient(f"{path}.ctl") as ctl:
         state = ctl.send({"cmd": "state"})

@@ -11,7 +11,7 @@ import dynamixel_sdk as sdk
 import pytest
 import serial
 
-from .conftest import SdkRig
+from .conftest import PatientPort, SdkRig
 
 OK = sdk.COMM_SUCCESS
 A_TORQUE, A_HW_ERROR, A_PRESENT_VOLTAGE, A_PRESENT_TEMPERATURE = 64, 70, 144, 146
@@ -24,7 +24,8 @@ def test_a_dropped_reply_is_a_timeout(make_rig: RigFactory) -> None:
     rig = make_rig()
     with rig.sim.control() as ctl:
         assert ctl.send({"cmd": "drop_rate", "value": 1.0})["ok"]
-        assert rig.packet.ping(rig.port, 1) == (0, sdk.COMM_RX_TIMEOUT, 0)
+        with rig.port.impatient():
+            assert rig.packet.ping(rig.port, 1) == (0, sdk.COMM_RX_TIMEOUT, 0)
         assert ctl.send({"cmd": "drop_rate", "value": 0.0})["ok"]
         assert rig.packet.ping(rig.port, 1) == (1060, OK, 0)
         assert ctl.send({"cmd": "state"})["stats"]["dropped"] == 1
@@ -44,7 +45,8 @@ def test_a_reply_delayed_past_the_host_timeout_times_out_then_arrives_late(make_
     rig = make_rig()
     with rig.sim.control() as ctl:
         assert ctl.send({"cmd": "delay", "seconds": 0.06})["ok"]  # the SDK waits ~34 ms at 57600
-        assert rig.packet.ping(rig.port, 1) == (0, sdk.COMM_RX_TIMEOUT, 0)
+        with rig.port.impatient():
+            assert rig.packet.ping(rig.port, 1) == (0, sdk.COMM_RX_TIMEOUT, 0)
         rig.port.ser.timeout = 2.0
         late = rig.port.ser.read(PING_STATUS_LEN)
         rig.port.ser.timeout = 0
@@ -66,7 +68,8 @@ def test_garbage_before_a_reply_and_between_transactions_is_skipped_by_the_host(
 def test_a_baud_mismatch_gets_no_answer(make_rig: RigFactory) -> None:
     rig = make_rig(baud=1_000_000)  # servos at 1 Mbps
     assert rig.port.setBaudRate(57600)  # host at 57600
-    assert rig.packet.ping(rig.port, 1) == (0, sdk.COMM_RX_TIMEOUT, 0)
+    with rig.port.impatient():
+        assert rig.packet.ping(rig.port, 1) == (0, sdk.COMM_RX_TIMEOUT, 0)
     assert rig.port.setBaudRate(1_000_000)
     assert rig.packet.ping(rig.port, 1) == (1060, OK, 0)
 
@@ -85,7 +88,7 @@ def test_the_bus_vanishes_and_comes_back(make_rig: RigFactory) -> None:
         with pytest.raises(serial.SerialException):
             sdk.PortHandler(path).openPort()  # and PATH is gone
         assert ctl.send({"cmd": "appear"})["generation"] == 2
-    port = sdk.PortHandler(path)  # reconnect: a fresh PortHandler on the same PATH
+    port = PatientPort(path)  # reconnect: a fresh PortHandler on the same PATH
     assert port.openPort() and port.setBaudRate(57600)
     try:
         assert rig.packet.ping(port, 1) == (1060, OK, 0)

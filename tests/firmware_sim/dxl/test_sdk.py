@@ -36,7 +36,8 @@ def test_ping_reports_each_model_and_a_missing_id_times_out(make_rig: RigFactory
     rig = make_rig()
     assert rig.packet.ping(rig.port, 1) == (1060, OK, 0)
     assert rig.packet.ping(rig.port, 2) == (1020, OK, 0)
-    assert rig.packet.ping(rig.port, 3) == (0, sdk.COMM_RX_TIMEOUT, 0)
+    with rig.port.impatient():
+        assert rig.packet.ping(rig.port, 3) == (0, sdk.COMM_RX_TIMEOUT, 0)
 
 
 def test_read_and_write_of_one_two_and_four_bytes(make_rig: RigFactory) -> None:

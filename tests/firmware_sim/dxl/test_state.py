@@ -114,3 +114,23 @@ def test_bad_state_files_are_one_line_errors(tmp_path: Path, text: str, message:
         EepromStore(path, MODELS).load_into(servos)
     assert str(err.value) == message.format(path=path)
     assert {slot: s.eeprom_bytes() for slot, s in servos.items()} == before
+
+
+def test_a_state_file_in_a_missing_directory_is_a_one_line_error(tmp_path: Path) -> None:
+    path = tmp_path / "nope" / "state.json"
+    with pytest.raises(SimInputError) as err:
+        EepromStore(path, MODELS).load_into(fresh())
+    assert str(err.value) == f"{path}: directory {path.parent} does not exist"
+
+
+def test_the_exit_save_makes_an_earlier_quick_write_durable(tmp_path: Path) -> None:
+    path = tmp_path / "state.json"
+    servos = fresh()
+    store = EepromStore(path, MODELS)
+    store.load_into(servos)
+    servos[1].write(A_RETURN_DELAY, b"\x01", 0.0)
+    assert store.save_if_changed(servos) is True  # in the loop: no fsync
+    assert store._unsynced
+    assert store.save_if_changed(servos, durable=True) is False  # on exit: nothing new, fsync'ed
+    assert not store._unsynced
+    assert EepromStore(path, MODELS).read()[1] == servos[1].eeprom_bytes()
