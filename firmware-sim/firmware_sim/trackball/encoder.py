@@ -94,6 +94,11 @@ class ReportEncoder:
         """The usages this report can carry."""
         return frozenset(self._slots)
 
+    def logical_range(self, usage: int) -> tuple[int, int] | None:
+        """(logical min, logical max) of the usage's field, ``None`` when the report has none."""
+        slot = self._slots.get(usage)
+        return None if slot is None else (slot.logical_min, slot.logical_max)
+
     @property
     def button_mask(self) -> int:
         """Bitmask (bit n-1 = Button n) of the Button-page usages this report carries."""

@@ -36,13 +36,10 @@ def test_the_shared_descriptors_are_there() -> None:
 def test_hidtools_reports_decode_to_the_same_motion_in_bridge(path: Path, data: st.DataObject) -> None:
     desc = load_descriptor(path)
     enc = ReportEncoder(desc, name=path.name)
-    slots = enc._slots
 
     def draw(usage: int) -> int:
-        if usage not in slots:
-            return 0
-        s = slots[usage]
-        return data.draw(st.integers(s.logical_min, s.logical_max))
+        span = enc.logical_range(usage)
+        return 0 if span is None else data.draw(st.integers(*span))
 
     mask = enc.button_mask
     step = MotionStep(
