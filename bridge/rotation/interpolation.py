@@ -56,6 +56,8 @@ _atan2 = math.atan2
 _sin = math.sin
 _cos = math.cos
 _INF = math.inf
+#: Below this 4-D angle the sine weights equal the linear ones to double precision (relative Omega^2).
+_TINY = 1e-150
 
 
 # --------------------------------------------------------------------------------------------------
@@ -94,12 +96,17 @@ def _batch(q: Array | QuatIn) -> Array:
 
 
 def _unit_batch(q: Array | QuatIn) -> Array:
-    Q = _batch(q)
-    N = np.sqrt(np.einsum("...i,...i->...", Q, Q))
-    if not np.all((N > 0.0) & np.isfinite(N)):
-        raise ValueError("cannot normalize a zero or non-finite quaternion in the batch")
-    result: Array = Q / N[..., None]
+    # quaternion.normalize (hypot norms: no under/overflow), so batch ends equal normalize(q) bit for bit
+    result: Array = normalize(_batch(q))
     return result
+
+
+def _fast_norm(Q: Array) -> Array | None:
+    """``sqrt(sum q_i^2)``: 3x cheaper than the hypot chain; None where squares could under/overflow."""
+    N = np.sqrt(_dot_batch(Q, Q))
+    if np.all((N > 1e-150) & (N < 1e150)):
+        return N
+    return None
 
 
 def _dot_batch(A: Array, B: Array) -> Array:
@@ -173,9 +180,13 @@ def slerp(q0: Array | QuatIn, q1: Array | QuatIn, t: float | Array) -> Quat | Ar
         if dm == 0.0:
             return (aw, ax, ay, az)
         omega = 2.0 * _atan2(dm, _hypot(bw + aw, bx + ax, by + ay, bz + az))
-        s = _sin(omega)
-        w0 = _sin((1.0 - t) * omega) / s
-        w1 = _sin(t * omega) / s
+        if omega > _TINY:
+            s = _sin(omega)
+            w0 = _sin((1.0 - t) * omega) / s
+            w1 = _sin(t * omega) / s
+        else:  # the sine weights are 1 - t and t to within Omega^2 ~ 1e-300
+            w0 = 1.0 - t
+            w1 = t
         return (w0 * aw + w1 * bw, w0 * ax + w1 * bx, w0 * ay + w1 * by, w0 * az + w1 * bz)
     return _slerp_batch(_batch(q0), _batch(q1), _as_t(t))
 
@@ -187,10 +198,14 @@ def _slerp_batch(Q0: Array, Q1: Array, T: Array) -> Array:
     # passes over (..., 4)); the 4-D angle comes from the normalized dot d. Its rounding (up to ~1e-8 rad
     # when d rounds to 1) barely moves the result: the sine weights depend on Omega only to second
     # order for small Omega (w1 = t (1 - (1 - t^2) Omega^2 / 6 + ...)), so the error stays ~1e-16 rad.
-    NA = np.sqrt(_dot_batch(Q0, Q0))
-    NB = np.sqrt(_dot_batch(Q1, Q1))
-    if not (np.all((NA > 0.0) & np.isfinite(NA)) and np.all((NB > 0.0) & np.isfinite(NB))):
-        raise ValueError("cannot normalize a zero or non-finite quaternion in the batch")
+    NA = _fast_norm(Q0)
+    if NA is None:
+        Q0 = _unit_batch(Q0)  # raises for zero / non-finite input
+        NA = np.ones(Q0.shape[:-1])
+    NB = _fast_norm(Q1)
+    if NB is None:
+        Q1 = _unit_batch(Q1)
+        NB = np.ones(Q1.shape[:-1])
     D = _dot_batch(Q0, Q1) / (NA * NB)
     SG = _short_signs(Q0, Q1, D)
     AD = np.minimum(np.abs(D), 1.0)
@@ -237,11 +252,16 @@ def _slerp_pair(a: Array, b: Array, T: Array) -> Array:
         return np.broadcast_to(a, (*T.shape, 4)).copy()
     omega = 2.0 * _atan2(dm, _hypot(*(b + a).tolist()))
     X = np.empty((2, T.size))
-    np.multiply(T.reshape(-1), omega, out=X[1])
-    np.subtract(omega, X[1], out=X[0])
-    np.sin(X, out=X)
-    # rows of M: a / sin(Omega), b / sin(Omega); out = [sin((1-t) Omega), sin(t Omega)] @ M
-    M = np.stack((a, b)) / _sin(omega)
+    if omega > _TINY:
+        np.multiply(T.reshape(-1), omega, out=X[1])
+        np.subtract(omega, X[1], out=X[0])
+        np.sin(X, out=X)
+        # rows of M: a / sin(Omega), b / sin(Omega); out = [sin((1-t) Omega), sin(t Omega)] @ M
+        M = np.stack((a, b)) / _sin(omega)
+    else:
+        X[1] = T.reshape(-1)
+        np.subtract(1.0, X[1], out=X[0])
+        M = np.stack((a, b))
     out: Array = np.dot(X.T, M).reshape(*T.shape, 4)
     return _fix_ends(out, a, b, T)
 
@@ -376,7 +396,9 @@ def _times(times: Array | Sequence[float], n: int) -> Array:
         raise ValueError("squad_controls: key times must be finite")
     if n > 1 and not np.all(np.diff(T) > 0.0):
         i = int(np.argmin(np.diff(T) > 0.0)) + 1
-        raise ValueError(f"squad_controls: key times must increase (key {i}: {T[i]!r} after {T[i - 1]!r})")
+        raise ValueError(
+            f"squad_controls: key times must increase (key {i}: {float(T[i])!r} after {float(T[i - 1])!r})"
+        )
     return T
 
 
@@ -536,12 +558,14 @@ def rotate_towards(current: QuatIn, target: QuatIn, max_angle: Array) -> Array: 
 def rotate_towards(current: Array | QuatIn, target: Array | QuatIn, max_angle: float | Array) -> Quat | Array:
     """Rotate from ``current`` toward ``target`` by at most ``max_angle`` rad, along the shortest path.
 
-    With ``r = cn(target current^-1)`` and its angle ``theta = 2 atan2(|r_v|, r_w)`` in ``[0, pi]``:
-    if ``theta <= max_angle`` the result is ``target / |target|`` with the short-way sign (exact
-    arrival, no snapping band: arrival happens only when the remaining angle really is within the step);
-    otherwise ``(cos(max_angle/2), sin(max_angle/2) r_v/|r_v|) current``, a step of exactly
-    ``max_angle`` on the slerp geodesic. ``target = -current`` is already there. ``max_angle`` must be
-    ``>= 0`` (``ValueError`` otherwise, also for NaN).
+    ``a = current/|current|``, ``b = ±target/|target|`` with the short-way sign of :func:`slerp`, and the
+    remaining angle ``theta = 4 atan2(|b - a|, |b + a|)`` in ``[0, pi]`` (the formula of
+    :func:`quaternion.angle_between`; equal to ``2 atan2(|r_v|, r_w)`` of ``r = b a^-1`` but exactly 0
+    for equal inputs). If ``theta <= max_angle`` the result is ``b`` (exact arrival; no snapping band:
+    arrival happens only when the remaining angle really is within the step). Otherwise it is
+    ``(cos(max_angle/2), sin(max_angle/2) r_v/|r_v|) a``, a step of exactly ``max_angle`` along the slerp
+    geodesic (its direction comes from ``r_v``; the angle never goes through ``acos``). ``target =
+    -current`` is already there. ``max_angle`` must be ``>= 0`` (``ValueError`` otherwise, also NaN).
 
     Batch: ``current``, ``target`` ``(..., 4)`` and ``max_angle`` ``(...)`` broadcast.
     """
@@ -554,16 +578,19 @@ def rotate_towards(current: Array | QuatIn, target: Array | QuatIn, max_angle: f
             _check_angle(max_angle)
         aw, ax, ay, az = _unit(current)
         bw, bx, by, bz = _unit(target)
-        # r = b * conj(a)
+        # r = b * conj(a); its scalar part is dot(a, b)
         rw = bw * aw + bx * ax + by * ay + bz * az
         rx = -bw * ax + bx * aw - by * az + bz * ay
         ry = -bw * ay + bx * az + by * aw - bz * ax
         rz = -bw * az - bx * ay + by * ax + bz * aw
         if rw < 0.0 or (rw == 0.0 and canonical((rw, rx, ry, rz))[1:] != (rx, ry, rz)):
-            rw, rx, ry, rz = -rw, -rx, -ry, -rz
+            rx, ry, rz = -rx, -ry, -rz
             bw, bx, by, bz = -bw, -bx, -by, -bz
+        dm = _hypot(bw - aw, bx - ax, by - ay, bz - az)
+        dp = _hypot(bw + aw, bx + ax, by + ay, bz + az)
+        theta = 4.0 * _atan2(dm, dp) if dm <= dp else 4.0 * _atan2(dp, dm)
         rv = _hypot(rx, ry, rz)
-        if 2.0 * _atan2(rv, rw) <= max_angle:
+        if theta <= max_angle or rv == 0.0:  # rv == 0 < theta: a and b differ by rounding only
             return (bw, bx, by, bz)
         half = 0.5 * max_angle
         c = _cos(half)
@@ -578,9 +605,12 @@ def rotate_towards(current: Array | QuatIn, target: Array | QuatIn, max_angle: f
     sign = _short_signs(A, B, R[..., 0])[..., None]
     R = R * sign
     B = B * sign
+    DM = np.sqrt(_dot_batch(B - A, B - A))
+    DP = np.sqrt(_dot_batch(B + A, B + A))
+    THETA = 4.0 * np.arctan2(np.minimum(DM, DP), np.maximum(DM, DP))
     RV = np.sqrt(_dot_batch(R[..., 1:], R[..., 1:]))
-    arrive = 2.0 * np.arctan2(RV, R[..., 0]) <= M
-    HALF = 0.5 * M
+    arrive = (THETA <= M) | (RV == 0.0)
+    HALF = np.broadcast_to(0.5 * M, arrive.shape)
     S = np.sin(HALF) / np.where(arrive, 1.0, RV)
     step = np.concatenate((np.cos(HALF)[..., None], S[..., None] * R[..., 1:]), axis=-1)
     out: Array = np.where(arrive[..., None], B, multiply(step, A))
