@@ -94,6 +94,7 @@ class Bus:
         self._first: dict[int, AnyServo] = {}
         self._ordered: list[Servo] = []
         self._ordered1: list[p1.AxServo] = []
+        self._ids: list[int] = []
         self._reindex()
 
     @classmethod
@@ -157,6 +158,7 @@ class Bus:
             self._parser1 = p1.Protocol1Parser()
         self._by_id = by_id
         self._first = {k: v[0] for k, v in by_id.items()}
+        self._ids = [x.id for x in self._all]
 
     def advance(self, now: float) -> None:
         for s in self._all:
@@ -211,7 +213,7 @@ class Bus:
                 elif s.secondary_id == target:
                     s.note_instruction(now)
                     self._unicast(pkt, s, now, out, reply=False)
-        if inst in _CHANGES_IDS:
+        if inst in _CHANGES_IDS and self._ids != [x.id for x in self._all]:
             self._reindex()
 
     @staticmethod
@@ -405,7 +407,8 @@ class Bus:
                         s1 = by_id.get(body[i])
                         if s1 is not None:
                             s1.write(address, body[i + 1 : i + 1 + length], now)
-            self._reindex()
+            if self._ids != [x.id for x in self._all]:
+                self._reindex()
             return
         for s in hearing:
             if s.id != target:
@@ -433,7 +436,8 @@ class Bus:
             needed = 0 if inst == p1.PING else 1 if inst == p1.READ else 2
             if s.status_return_level >= needed:
                 out.append(Reply(sid, p1.encode_status(sid, err | s.error_bits(), params), delay))
-        self._reindex()
+        if self._ids != [x.id for x in self._all]:
+            self._reindex()
 
 
 def _ax_baud_index(baud: int) -> int:

@@ -42,6 +42,7 @@ Choices where the e-manual is silent (so a test can pin them):
 
 from __future__ import annotations
 
+import struct
 from dataclasses import dataclass
 from enum import IntEnum
 
@@ -102,6 +103,7 @@ _SETTINGS_SPAN = frozenset(
     + list(range(A_PROFILE_ACCELERATION, A_PROFILE_VELOCITY + 4))
 )
 CLEAR_MULTI_TURN = b"\x01\x44\x58\x4c\x22"
+_PRESENT = struct.Struct("<HBBhhiiii")
 
 
 class HardwareError(IntEnum):
@@ -324,24 +326,31 @@ class Servo:
         self._last_sample = now
         mem = self.mem
         st: MotorState = self.motor.sample(now, self.settings())
-        _put(mem, A_PRESENT_POSITION, 4, st.present_position)
-        _put(mem, A_PRESENT_VELOCITY, 4, st.present_velocity)
-        _put(mem, A_VELOCITY_TRAJECTORY, 4, st.velocity_trajectory)
-        _put(mem, A_POSITION_TRAJECTORY, 4, st.position_trajectory)
-        mem[A_MOVING] = 1 if st.moving else 0
-        mem[A_MOVING_STATUS] = st.moving_status & 0xFF
+        velocity = st.present_velocity
         # plausible drive effort: proportional to speed, nothing with torque off
         if mem[A_TORQUE]:
             limit = _s32(mem, A_VELOCITY_LIMIT) or 1
-            pwm = max(-885, min(885, round(st.present_velocity * 600 / limit)))
+            pwm = max(-885, min(885, round(velocity * 600 / limit)))
         else:
             pwm = 0
-        _put(mem, A_PRESENT_PWM, 2, pwm)
         effort = round(pwm * 0.15) if self._has_current else round(pwm * 1000 / 885 * 0.15)
-        _put(mem, A_PRESENT_CURRENT, 2, effort)
-        tick = round((now - self._boot_time) * 1000.0) % self.spec.units.realtime_tick_wrap
-        mem[A_REALTIME_TICK] = tick & 0xFF
-        mem[A_REALTIME_TICK + 1] = tick >> 8
+        # whole ms since boot (the epsilon keeps 32.767 s from reading 32766 in binary floating point)
+        tick = int((now - self._boot_time) * 1000.0 + 1e-6) % self.spec.units.realtime_tick_wrap
+        # 120 tick, 122 moving, 123 moving status, 124 PWM, 126 current/load, 128 velocity, 132 position,
+        # 136 velocity trajectory, 140 position trajectory: one contiguous block on every X-series model
+        _PRESENT.pack_into(
+            mem,
+            A_REALTIME_TICK,
+            tick,
+            1 if st.moving else 0,
+            st.moving_status & 0xFF,
+            pwm,
+            effort,
+            velocity,
+            st.present_position,
+            st.velocity_trajectory,
+            st.position_trajectory,
+        )
 
     def _update_hardware_errors(self, now: float) -> None:
         mem = self.mem
@@ -554,7 +563,6 @@ class Servo:
     def _apply_write(self, address: int, data: bytes, now: float) -> None:
         mem = self.mem
         end = address + len(data)
-        self._sample(now)
         old_mode = mem[A_OPERATING_MODE]
         torque_before = mem[A_TORQUE]
         mem[address:end] = data
@@ -588,6 +596,8 @@ class Servo:
             self._torque_changed(bool(torque_before), now)
         elif goal_written and mem[A_TORQUE]:
             self._command_goal(now)
+        elif self._settings is None:
+            self._sample(now)  # Homing Offset, Drive Mode, ...: Present Position shows it at once
 
     def _torque_changed(self, before: bool, now: float) -> None:
         mem = self.mem
