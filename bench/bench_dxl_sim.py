@@ -254,56 +254,81 @@ def part_overhead(tmp: Path, rounds: int, per_round: int) -> None:
 
 # -- part 2 ---------------------------------------------------------------------------------------------
 def part_wire(tmp: Path, rounds: int, per_round: int) -> None:
-    path = str(tmp / "wire")
+    """Wire timing on: A = simulator, B = the bare responder (no timing) for the pty + SDK cost.
+
+    residual = median(A) - budget - median(B): how far the simulator's timing is off the budget once
+    the transport's own round-trip cost (which a real adapter has too, differently) is taken out.
+    """
+    path, base_path = str(tmp / "wire"), str(tmp / "wire-base")
     ctl_path = path + ".ctl"
     sim = start([COMMAND, "dxl", "--ids", "1,2", "--link", path, "--baud", str(BAUD), "--wire-timing"])
     from firmware_sim.dxl.control import ControlClient
 
     try:
-        host = make_host(path)
-        host.port.recording = True
-        for op in host.ops.values():
+        a = make_host(path)
+        a.port.recording = True
+        for op in a.ops.values():
             op()
-        host.port.recording = False
+        a.port.recording = False
+        table_file = tmp / "wire-table.json"
+        table_file.write_text(json.dumps({req.hex(): bytes(rep).hex() for req, rep in a.port.log}))
         wire_bytes: dict[str, int] = {}
-        log = iter(host.port.log)
-        for name in host.ops:
+        log = iter(a.port.log)
+        for name in a.ops:
             req, rep = next(log)
             total = len(req) + len(rep)
             if name.startswith("sync write"):
                 req2, rep2 = next(log)
                 total += len(req2) + len(rep2)
             wire_bytes[name] = total
-        print(f"\n## wire timing on at {BAUD} bit/s: measured transaction time vs wire budget")
-        print(
-            f"{'RDT':>6} {'transaction':22} {'bytes':>5} {'budget':>7} {'med':>7} {'p99':>7} "
-            f"{'med-budget':>10} {'p99-budget':>10} (us)"
-        )
-        for rdt_raw in (0, 250):
-            for i in IDS:
-                _, err = host.packet.write1ByteTxRx(host.port, i, A_RETURN_DELAY, rdt_raw)
-                assert err == 0
-            rdt = rdt_raw * 2e-6
-            with ControlClient(ctl_path) as ctl:
-                for op in host.ops.values():  # warm-up
-                    timed(op, 50)
-                ctl.send({"cmd": "reset_stats"})
-                samples: dict[str, list[float]] = {name: [] for name in host.ops}
-                for _ in range(rounds):
-                    for name, op in host.ops.items():
-                        samples[name].extend(timed(op, per_round))
-                timing = ctl.send({"cmd": "state"})["timing"]
-            for name, ts in samples.items():
-                budget = wire_bytes[name] * 10.0 / BAUD + RDT_COUNT[name] * rdt
-                med, p99 = statistics.median(ts), pct(ts, 0.99)
-                print(
-                    f"{rdt * 1e6:6.0f} {name:22} {wire_bytes[name]:5d} {us(budget)} {us(med)} {us(p99)} "
-                    f"{us(med - budget):>10} {us(p99 - budget):>10}"
-                )
+        base = start([sys.executable, __file__, "--responder", str(table_file), base_path])
+        try:
+            b = make_host(base_path)
             print(
-                f"       simulator: {timing['count']} replies left {timing['median_us']:.1f} us (median), "
-                f"{timing['p99_us']:.1f} us (p99), {timing['max_us']:.1f} us (max) after their deadlines"
+                f"\n## wire timing on at {BAUD} bit/s: simulator (A) vs wire budget; "
+                "B = bare responder, no timing"
             )
+            print(
+                f"{'RDT':>4} {'transaction':22} {'bytes':>5} {'budget':>7} {'A med':>7} {'A p99':>7} "
+                f"{'B med':>7} {'A-budget-B med':>14} {'per-round [min, max]':>22} (us)"
+            )
+            for rdt_raw in (0, 250):
+                for i in IDS:
+                    _, err = a.packet.write1ByteTxRx(a.port, i, A_RETURN_DELAY, rdt_raw)
+                    assert err == 0
+                rdt = rdt_raw * 2e-6
+                with ControlClient(ctl_path) as ctl:
+                    for host in (a, b):  # warm-up
+                        for op in host.ops.values():
+                            timed(op, 50)
+                    ctl.send({"cmd": "reset_stats"})
+                    res: dict[str, tuple[list[float], list[float], list[float]]] = {
+                        n: ([], [], []) for n in a.ops
+                    }
+                    for _ in range(rounds):
+                        for name in a.ops:
+                            budget = wire_bytes[name] * 10.0 / BAUD + RDT_COUNT[name] * rdt
+                            ta = timed(a.ops[name], per_round)
+                            tb = timed(b.ops[name], per_round)
+                            res[name][0].extend(ta)
+                            res[name][1].extend(tb)
+                            res[name][2].append(statistics.median(ta) - budget - statistics.median(tb))
+                    timing = ctl.send({"cmd": "state"})["timing"]
+                for name, (ta, tb, residuals) in res.items():
+                    budget = wire_bytes[name] * 10.0 / BAUD + RDT_COUNT[name] * rdt
+                    residual = statistics.median(ta) - budget - statistics.median(tb)
+                    med_a = statistics.median(ta)
+                    print(
+                        f"{rdt * 1e6:4.0f} {name:22} {wire_bytes[name]:5d} {us(budget)} {us(med_a)} "
+                        f"{us(pct(ta, 0.99))} {us(statistics.median(tb))} {us(residual):>14} "
+                        f"      [{us(min(residuals))}, {us(max(residuals))}]"
+                    )
+                print(
+                    f"     simulator: {timing['count']} replies left {timing['median_us']:.1f} us (median), "
+                    f"{timing['p99_us']:.1f} us (p99), {timing['max_us']:.1f} us (max) after their deadlines"
+                )
+        finally:
+            stop(base)
     finally:
         stop(sim)
 
