@@ -7,7 +7,7 @@ Which instruction gets which answer (e-manual Protocol 2.0, Status Return Level)
 
 - Ping is always answered; Read, Sync Read, Bulk Read and their Fast forms need Status Return Level >= 1;
   everything else needs level 2. A servo answers only packets to its own ID; packets to its Secondary ID
-  (12) are executed without a reply.
+  (12) are executed without a reply, and cannot modify the EEPROM area (e-manual Secondary ID).
 - Broadcast (0xFE): Ping -> every servo answers, in ID order; Write, Reg Write, Action, Reboot, Clear,
   Factory Reset (0x01/0x02; 0xFF is ignored on broadcast, firmware >= 42), Sync Write, Bulk Write -> no
   reply; Read -> nothing.
@@ -40,7 +40,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 from . import protocol1 as p1
-from .control_table import model_spec
+from .control_table import EEPROM_END, model_spec
 from .protocol2 import (
     BROADCAST_ID,
     ErrorNumber,
@@ -242,6 +242,8 @@ class Bus:
         elif inst in (_WRITE, _REG_WRITE):
             if len(p) < 3:
                 err = ErrorNumber.DATA_LENGTH
+            elif not reply and (p[0] | p[1] << 8) < EEPROM_END:
+                err = ErrorNumber.ACCESS  # e-manual: the Secondary ID cannot modify the EEPROM area
             elif inst == _WRITE:
                 err = s.write(p[0] | p[1] << 8, p[2:], now)
             else:
@@ -251,6 +253,8 @@ class Bus:
         elif inst == _FACTORY_RESET:
             if len(p) != 1:
                 err = ErrorNumber.DATA_LENGTH
+            elif not reply:
+                err = ErrorNumber.ACCESS
             else:
                 err = s.factory_reset(p[0], now)
                 reboot = err == ErrorNumber.NONE

@@ -376,6 +376,12 @@ def test_secondary_id_executes_without_a_reply(bus: Bus) -> None:
         assert s.write(12, b"\x10", 0.0) == 0
     assert bus.feed(encode_instruction(0x10, 3, h("41 00 01")), 0.0) == []
     assert [s.value("LED") for s in bus.servos.values()] == [1, 1]
+    assert bus.feed(encode_instruction(0x10, 3, h("09 00 00")), 0.0) == []  # EEPROM: not via Secondary ID
+    assert [s.value("Return Delay Time") for s in bus.servos.values()] == [250, 250]
+    bus.servos[2].write(12, b"\x01", 0.0)  # Secondary ID = another servo's ID: ID 1 answers, both act
+    replies = bus.feed(encode_instruction(1, 3, h("41 00 00")), 0.0)
+    assert [r.servo_id for r in replies] == [1]
+    assert [s.value("LED") for s in bus.servos.values()] == [0, 0]
 
 
 def test_protocol_1_servo_ignores_protocol_2(bus: Bus) -> None:
