@@ -9,7 +9,7 @@ from typing import Any
 import dynamixel_sdk as sdk
 import pytest
 from firmware_sim.dxl.bus import Bus, Reply
-from firmware_sim.dxl.control_table import XL430_W250
+from firmware_sim.dxl.control_table import XL430_W250, XM430_W350
 from firmware_sim.dxl.protocol2 import (
     StatusPacket,
     decode_fast_status,
@@ -92,6 +92,49 @@ def test_ping_read_write_exact_replies(bus: Bus) -> None:
     [r] = bus.feed(h("ff ff fd 00 01 09 00 03 74 00 00 02 00 00 ca 89"), 0.02)  # Goal Position 512
     assert r.data == h("ff ff fd 00 01 04 00 55 00 a1 0c")  # the e-manual's empty status
     assert bus.servos[1].value("Goal Position") == 512
+
+
+EMPTY_STATUS_1 = h("ff ff fd 00 01 04 00 55 00 a1 0c")
+
+
+def test_e_manual_exchanges_byte_for_byte() -> None:
+    """The e-manual's instruction packets, sent to servos in the e-manual's stated conditions, get its
+    status packets back exactly."""
+    one = Servo(XM430_W350, servo_id=1, initial_position=166)
+    two = Servo(XM430_W350, servo_id=2, initial_position=2079)
+    bus = Bus([one, two])
+    one.set_input_voltage(119)
+    two.set_temperature(36)
+
+    def exchange(packet: str, now: float = 0.0) -> list[bytes]:
+        return [r.data for r in bus.feed(h(packet), now)]
+
+    assert exchange("ff ff fd 00 01 07 00 02 84 00 04 00 1d 15") == [
+        h("ff ff fd 00 01 08 00 55 00 a6 00 00 00 8c c0")
+    ]
+    assert exchange("ff ff fd 00 fe 09 00 82 84 00 04 00 01 02 ce fa") == [
+        h("ff ff fd 00 01 08 00 55 00 a6 00 00 00 8c c0"),
+        h("ff ff fd 00 02 08 00 55 00 1f 08 00 00 ba be"),
+    ]
+    assert exchange("ff ff fd 00 fe 0d 00 92 01 90 00 02 00 02 92 00 01 00 1a 05") == [
+        h("ff ff fd 00 01 06 00 55 00 77 00 c3 69"),
+        h("ff ff fd 00 02 05 00 55 00 24 8b a9"),
+    ]
+    assert exchange("ff ff fd 00 01 09 00 03 74 00 00 02 00 00 ca 89") == [EMPTY_STATUS_1]  # write 512
+    assert exchange("ff ff fd 00 01 09 00 04 68 00 c8 00 00 00 ae 8e") == [EMPTY_STATUS_1]  # reg write
+    assert one.value("Registered Instruction") == 1
+    assert exchange("ff ff fd 00 01 03 00 05 02 ce") == [EMPTY_STATUS_1]  # action
+    assert one.value("Goal Velocity") == 200
+    assert exchange("ff ff fd 00 01 08 00 10 01 44 58 4c 22 b1 dc") == [EMPTY_STATUS_1]  # clear
+    assert exchange("ff ff fd 00 01 03 00 08 2f 4e") == [EMPTY_STATUS_1]  # reboot
+    assert exchange("ff ff fd 00 01 04 00 06 01 a1 e6") == []  # restarting: not listening yet
+    assert exchange("ff ff fd 00 01 04 00 06 01 a1 e6", 1.0) == [EMPTY_STATUS_1]  # factory reset
+    packet = "ff ff fd 00 fe 11 00 83 74 00 04 00 01 96 00 00 00 02 aa 00 00 00 82 87"  # sync write
+    assert exchange(packet, 2.0) == []
+    assert (one.value("Goal Position"), two.value("Goal Position")) == (150, 170)
+    assert one.write(32, (150).to_bytes(2, "little"), 2.0) == 0 and two.write(31, b"\x46", 2.0) == 0
+    assert exchange("ff ff fd 00 fe 10 00 93 01 20 00 02 00 a0 00 02 1f 00 01 00 50 b7 68", 2.0) == []
+    assert (one.value("Max Voltage Limit"), two.value("Temperature Limit")) == (160, 80)
 
 
 def test_replies_are_parsed_by_the_sdk(bus: Bus) -> None:
