@@ -24,7 +24,7 @@ import hidtools.hid
 
 from bridge.hid import PointerEvent, PointerLayout, decode, parse_pointer_layout, read_descriptor_file
 
-DATA = Path("/work/shared/data/hid-descriptors")
+DATA = Path(__file__).resolve().parents[1] / "tests" / "data" / "hid-descriptors"
 
 CASES = {
     # 12-bit packed X/Y with a report ID: the hardest common layout

@@ -1,7 +1,7 @@
 """Gimbal kinematics of the 2-axis pan-tilt head: pan/tilt <-> quaternion, pan continuity, swing-twist,
 joint limits and the projection of any orientation onto what the head can reach.
 
-Conventions (``/work/shared/design.md``, binding): world x forward, y left, z up; the camera looks along
+Conventions (``docs/conventions.md``, binding): world x forward, y left, z up; the camera looks along
 its +x; quaternions are scalar-first ``(w, x, y, z)`` and map camera -> world.
 
 - ``q(pan, tilt) = Rz(pan) * Ry(-tilt)``: pan about world +z (positive toward +y), tilt positive looks up.

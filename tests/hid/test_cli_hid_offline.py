@@ -11,7 +11,7 @@ import pytest
 
 from bridge.cli import main
 
-DATA = Path("/work/shared/data/hid-descriptors")
+DATA = Path(__file__).resolve().parents[1] / "data" / "hid-descriptors"
 C534 = str(DATA / "logitech_nano_receiver_c534_mouse.txt")
 DJ = str(DATA / "logitech_dj_paired_mouse_mse_plus_hidpp.txt")
 PLOOPY = str(DATA / "qmk_ploopy_default_8bit.txt")

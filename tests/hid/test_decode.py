@@ -23,7 +23,7 @@ from bridge.hid import (
     read_descriptor_file,
 )
 
-DATA = Path("/work/shared/data/hid-descriptors")
+DATA = Path(__file__).resolve().parents[1] / "data" / "hid-descriptors"
 FILES = sorted(DATA.glob("*.txt"))
 NAMES = [p.stem for p in FILES]
 

@@ -203,7 +203,7 @@ def test_delimiter_keeps_only_the_first_usage_set() -> None:
     assert rd.fields[0].usages == ((0x010030, 0x010030),)
 
 
-FILES = sorted(Path("/work/shared/data/hid-descriptors").glob("*.txt"))
+FILES = sorted((Path(__file__).resolve().parents[1] / "data" / "hid-descriptors").glob("*.txt"))
 
 
 @pytest.mark.parametrize("path", FILES, ids=[p.stem for p in FILES])

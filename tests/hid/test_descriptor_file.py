@@ -11,7 +11,7 @@ from bridge.errors import InputError
 from bridge.hid import parse_descriptor, read_descriptor_file
 from bridge.hid.descriptor_file import load_descriptor_file, parse_descriptor_text
 
-DATA = Path("/work/shared/data/hid-descriptors")
+DATA = Path(__file__).resolve().parents[1] / "data" / "hid-descriptors"
 FILES = sorted(DATA.glob("*.txt"))
 
 C077 = bytes.fromhex(

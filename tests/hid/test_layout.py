@@ -21,7 +21,7 @@ from bridge.hid import (
 from bridge.hid.layout import LayoutField, usage_name
 from bridge.hid.quirks import QUIRKS, is_vendor_interface
 
-DATA = Path("/work/shared/data/hid-descriptors")
+DATA = Path(__file__).resolve().parents[1] / "data" / "hid-descriptors"
 
 
 def h(text: str) -> bytes:

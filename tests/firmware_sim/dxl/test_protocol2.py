@@ -26,7 +26,9 @@ from firmware_sim.dxl.protocol2 import (
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-GOLDEN = json.loads(Path("/work/shared/data/dxl-protocol2-golden.json").read_text())["vectors"]
+GOLDEN = json.loads((Path(__file__).resolve().parents[2] / "data" / "dxl-protocol2-golden.json").read_text())[
+    "vectors"
+]
 
 
 def h(text: str) -> bytes:

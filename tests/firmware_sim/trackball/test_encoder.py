@@ -22,7 +22,7 @@ from hypothesis import strategies as st
 from bridge.hid.decode import decode
 from bridge.hid.layout import parse_pointer_layout
 
-DATA = Path("/work/shared/data/hid-descriptors")
+DATA = Path(__file__).resolve().parents[2] / "data" / "hid-descriptors"
 DESCRIPTORS = sorted(DATA.glob("*.txt"))
 
 

@@ -23,7 +23,7 @@ from firmware_sim.trackball.umockdev_fixture import (
     write_fixture,
 )
 
-DATA = Path("/work/shared/data/hid-descriptors")
+DATA = Path(__file__).resolve().parents[2] / "data" / "hid-descriptors"
 SLIMBLADE_TXT = DATA / "kensington_slimblade_047d_2041.txt"
 SLIMBLADE = bytes.fromhex(
     "05010902a1010901a1000509190129021500250195027501810295017506810305010930093109381581257f7508950381"
