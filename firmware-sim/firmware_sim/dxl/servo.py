@@ -38,6 +38,8 @@ Choices where the e-manual is silent (so a test can pin them):
 - Indirect Data bytes read and write the byte their Indirect Address points at; a write through them is
   checked and applied as a write to the target (a Goal Position packed there moves the servo).
 - Present PWM / Current / Load are plausible, not physical: proportional to the present velocity.
+- Startup Configuration (60) bit 0 (torque on at boot) is honoured; bit 1 (RAM restore) is not: the
+  Control Table Backup instruction is not simulated. Gains are not reset on a mode change.
 """
 
 from __future__ import annotations
@@ -70,6 +72,7 @@ A_CURRENT_LIMIT = 38
 A_VELOCITY_LIMIT = 44
 A_MAX_POSITION = 48
 A_MIN_POSITION = 52
+A_STARTUP = 60
 A_SHUTDOWN = 63
 A_TORQUE = 64
 A_STATUS_RETURN_LEVEL = 68
@@ -390,6 +393,9 @@ class Servo:
         self._sample(now)
         _put(mem, A_GOAL_POSITION, 4, _s32(mem, A_PRESENT_POSITION))
         self._update_hardware_errors(now)
+        if mem[A_STARTUP] & 0x01 and not self._latched:  # Startup Configuration bit 0: torque on at boot
+            mem[A_TORQUE] = 1
+            self._torque_changed(False, now)
 
     def _has_current_item(self) -> bool:
         return self.spec.has("Current Limit")

@@ -334,3 +334,13 @@ def test_goal_position_packed_into_indirect_data_moves_the_servo() -> None:
     assert s.reg_write(208, i32(2500)) == 0
     assert s.action(5.0) == 0
     assert s.value("Goal Position") == 2500
+
+
+def test_startup_configuration_torque_on_at_boot() -> None:
+    s = Servo(XL430_W250)
+    assert s.write(60, b"\x01", 0.0) == 0
+    assert not s.torque_enabled  # only at the next boot
+    s.reboot(1.0)
+    assert s.torque_enabled
+    assert s.value("Goal Position") == s.value("Present Position")
+    assert Servo(XL430_W250, eeprom=s.eeprom_bytes()).torque_enabled
