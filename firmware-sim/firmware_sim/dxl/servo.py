@@ -256,6 +256,19 @@ class Servo:
                 f"EEPROM image is of model number {model}, this servo is a {self.spec.name} "
                 f"({self.spec.model_number})"
             )
+        for it in self.spec.items:
+            if it.eeprom and it.writable:
+                v = int.from_bytes(data[it.address : it.end], "little", signed=it.signed)
+                bad = (it.minimum is not None and v < it.minimum) or (
+                    it.maximum is not None and v > it.maximum
+                )
+                if it.address == A_OPERATING_MODE and v not in self.spec.operating_modes:
+                    bad = True
+                if it.address == A_BAUD and v not in self.spec.baud_rates:
+                    bad = True
+                if bad:
+                    where = f"{it.name} (address {it.address})"
+                    raise ValueError(f"EEPROM image: {where} = {v} is not valid for a {self.spec.name}")
         keep = bytes(self.mem[0:7])
         self.mem[:EEPROM_END] = data
         self.mem[0:7] = keep

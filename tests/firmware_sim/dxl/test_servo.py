@@ -344,3 +344,20 @@ def test_startup_configuration_torque_on_at_boot() -> None:
     assert s.torque_enabled
     assert s.value("Goal Position") == s.value("Present Position")
     assert Servo(XL430_W250, eeprom=s.eeprom_bytes()).torque_enabled
+
+
+def test_eeprom_image_with_invalid_values_is_refused() -> None:
+    image = bytearray(Servo(XL430_W250).eeprom_bytes())
+    image[7] = 253
+    with pytest.raises(
+        ValueError, match=r"EEPROM image: ID \(address 7\) = 253 is not valid for a XL430-W250"
+    ):
+        Servo(XL430_W250).load_eeprom(bytes(image))
+    image[7] = 1
+    image[11] = 0  # current mode: the XL430 has none
+    with pytest.raises(ValueError, match=r"Operating Mode \(address 11\) = 0 is not valid"):
+        Servo(XL430_W250).load_eeprom(bytes(image))
+    xc = bytearray(Servo(XC330_M288).eeprom_bytes())
+    xc[8] = 7  # 4.5 Mbps: not on the X330
+    with pytest.raises(ValueError, match=r"Baud Rate \(address 8\) = 7 is not valid for a XC330-M288"):
+        Servo(XC330_M288).load_eeprom(bytes(xc))
