@@ -331,6 +331,12 @@ class AxServo:
             raise ValueError(
                 f"EEPROM image is of model number {data[0] | data[1] << 8}, this servo is an AX-12A (12)"
             )
+        for it in self.spec.items:
+            if it.eeprom and it.writable:
+                v = int.from_bytes(data[it.address : it.end], "little")
+                if (it.minimum is not None and v < it.minimum) or (it.maximum is not None and v > it.maximum):
+                    where = f"{it.name} (address {it.address})"
+                    raise ValueError(f"EEPROM image: {where} = {v} is not valid for an AX-12A")
         keep = bytes(self.mem[0:3])
         self.mem[:EEPROM_END1] = data
         self.mem[0:3] = keep

@@ -205,3 +205,9 @@ def test_ax12a_eeprom_round_trip() -> None:
     assert (b.id, b.return_delay_s) == (7, 0.0)
     with pytest.raises(ValueError, match="EEPROM image is 64 bytes, expected 24"):
         b.load_eeprom(bytes(64))
+    image = bytearray(a.eeprom_bytes())
+    image[16] = 3
+    with pytest.raises(
+        ValueError, match=r"Status Return Level \(address 16\) = 3 is not valid for an AX-12A"
+    ):
+        b.load_eeprom(bytes(image))

@@ -6,6 +6,8 @@ import pytest
 from firmware_sim.dxl.control_table import XC330_M288, XL430_W250, XM430_W350
 from firmware_sim.dxl.protocol2 import ErrorNumber
 from firmware_sim.dxl.servo import HardwareError, Servo
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 
 def i32(v: int) -> bytes:
@@ -361,3 +363,50 @@ def test_eeprom_image_with_invalid_values_is_refused() -> None:
     xc[8] = 7  # 4.5 Mbps: not on the X330
     with pytest.raises(ValueError, match=r"Baud Rate \(address 8\) = 7 is not valid for a XC330-M288"):
         Servo(XC330_M288).load_eeprom(bytes(xc))
+
+
+_WRITABLE_SPOTS = [
+    7,
+    8,
+    9,
+    10,
+    11,
+    12,
+    20,
+    24,
+    31,
+    32,
+    36,
+    44,
+    48,
+    52,
+    63,
+    64,
+    65,
+    68,
+    98,
+    100,
+    104,
+    108,
+    112,
+    116,
+]
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(
+        st.tuples(st.sampled_from(_WRITABLE_SPOTS) | st.integers(0, 700), st.binary(min_size=1, max_size=9)),
+        max_size=15,
+    )
+)
+def test_a_refused_write_changes_nothing(writes: list[tuple[int, bytes]]) -> None:
+    s = Servo(XM430_W350)
+    for address, data in writes:
+        before = bytes(s.mem)
+        err = s.write(address, data, 0.0)
+        if err:
+            assert bytes(s.mem) == before, (address, data.hex(), err)
+        else:
+            assert s.read(address, len(data)) == (0, data) or address >= 168  # indirect data reads map
+    assert s.value("ID") <= 252 and s.baud > 0
