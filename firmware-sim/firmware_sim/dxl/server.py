@@ -44,6 +44,8 @@ log = logging.getLogger(__name__)
 #: come several hundred microseconds late on a loaded machine; the spin costs CPU only while a timed
 #: reply is due.
 SPIN_MARGIN_S = 0.001
+#: Bytes held for a host that does not read (the pty itself buffers a few kB) before new ones are lost.
+OUTBUF_LIMIT = 1 << 20
 #: Status packets are at least this long; corruption flips a byte at or after this index (the ERR byte).
 _FIRST_CORRUPTIBLE = 8
 
@@ -82,6 +84,7 @@ class WireStats:
     corrupted: int = 0
     delayed: int = 0
     garbage_bytes: int = 0
+    overrun_bytes: int = 0
     bytes_in: int = 0
     bytes_out: int = 0
 
@@ -352,12 +355,20 @@ class BusServer:
             return
         self.stats.bytes_out += len(data)
         if self._outbuf:
-            self._outbuf += data
+            self._queue(data)
             return
         n = self.link.write(data)
         if n < len(data):
-            self._outbuf += data[n:]
+            self._queue(data[n:])
             self._sel.modify(self.link.fileno(), selectors.EVENT_READ | selectors.EVENT_WRITE, self._on_link)
+
+    def _queue(self, data: bytes) -> None:
+        """Hold bytes the pty did not take; past OUTBUF_LIMIT a host that does not read loses them."""
+        if len(self._outbuf) + len(data) > OUTBUF_LIMIT:
+            self.stats.overrun_bytes += len(data)
+            log.warning("host is not reading: %d bytes dropped", len(data))
+            return
+        self._outbuf += data
 
     def _flush_outbuf(self) -> None:
         if not self._link_up:

@@ -48,6 +48,7 @@ def test_state_reports_the_link_faults_and_counters(start_sim: SimFactory) -> No
             "corrupted": 0,
             "delayed": 0,
             "garbage_bytes": 0,
+            "overrun_bytes": 0,
             "bytes_in": len(REQUEST),
             "bytes_out": len(STATUS),
         },

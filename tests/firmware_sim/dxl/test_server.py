@@ -161,3 +161,28 @@ def test_corrupt_reply_changes_exactly_one_byte_after_the_length(data: bytes, se
     diffs = [i for i, (a, b) in enumerate(zip(data, out, strict=True)) if a != b]
     assert len(diffs) == 1
     assert diffs[0] >= 8
+
+
+def test_a_host_that_never_reads_loses_bytes_past_the_limit(
+    start_sim: SimFactory, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from firmware_sim.dxl import server as server_module
+
+    monkeypatch.setattr(server_module, "OUTBUF_LIMIT", 10_000)
+    reply = bytes(range(256)) * 80  # 20480 bytes
+    bus = ScriptedBus({REQUEST: [FakeReply(1, reply)]})
+    sim = start_sim(bus)
+    total = 10 * len(reply)  # far more than the pty (tens of kB) and the server (10 kB) hold
+    with open_host(sim.path) as host, sim.control() as ctl:
+        for _ in range(10):
+            bus.fed.clear()
+            host.write(REQUEST)
+            assert bus.fed.wait(2.0)
+        stats = ctl.send({"cmd": "state"})["stats"]
+        assert stats["bytes_out"] == total
+        assert stats["overrun_bytes"] > 0
+        got = host.read(total - stats["overrun_bytes"])  # everything not lost still arrives
+        assert len(got) == total - stats["overrun_bytes"]
+        assert got[: len(reply)] == reply
+        host.timeout = 0
+        assert host.read(1) == b""
