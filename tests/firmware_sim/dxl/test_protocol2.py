@@ -252,3 +252,17 @@ def test_parser_finds_every_packet_in_any_chunking(
         got += parser.feed(stream[prev:cut])
         prev = cut
     assert got == [InstructionPacket(*p) for p in packets]
+
+
+def test_parser_frames_by_len_so_an_unstuffed_packet_is_taken() -> None:
+    # dynamixel-sdk 4.1 (Python) sends packets that need stuffing unstuffed (it drops addStuffing's
+    # result); LEN and CRC are consistent, and the receiver frames by LEN, so the packet is taken whole
+    params = h("74 00 ff ff fd 00")
+    body = h("03") + params
+    head = HEADER + h("01 09 00")
+    crc = crc16(head + body)
+    unstuffed = head + body + crc.to_bytes(2, "little")
+    assert PacketParser().feed(unstuffed + encode_instruction(1, 1)) == [
+        InstructionPacket(1, 3, params),
+        InstructionPacket(1, 1, b""),
+    ]
