@@ -52,6 +52,8 @@ __all__ = [
 ]
 
 _hypot = math.hypot
+_sqrt = math.sqrt
+_ndarray = np.ndarray
 _atan2 = math.atan2
 _sin = math.sin
 _cos = math.cos
@@ -168,18 +170,33 @@ def slerp(q0: Array | QuatIn, q1: Array | QuatIn, t: float | Array) -> Quat | Ar
 
     Batch: ``q0``, ``q1`` of shape ``(..., 4)`` or ``(4,)`` and ``t`` of shape ``(...)`` broadcast. One
     pair with many ``t`` (``q0`` and ``q1`` both ``(4,)``) computes the angle once: two ``sin`` and
-    three multiply-adds per sample.
+    a weighted sum of the two per sample.
     """
-    if not isinstance(q0, np.ndarray) and not isinstance(q1, np.ndarray) and not isinstance(t, np.ndarray):
-        aw, ax, ay, az = _unit(q0)
-        bw, bx, by, bz = _unit(q1)
+    if not isinstance(q0, _ndarray) and not isinstance(q1, _ndarray) and not isinstance(t, _ndarray):
+        # the hot path: everything inlined (normalization as in quaternion.normalize, bit for bit)
+        aw, ax, ay, az = q0
+        n = _hypot(aw, ax, ay, az)
+        if not (0.0 < n < _INF):
+            raise ValueError(f"cannot normalize quaternion {tuple(q0)!r} (norm {n})")
+        aw, ax, ay, az = aw / n, ax / n, ay / n, az / n
+        bw, bx, by, bz = q1
+        n = _hypot(bw, bx, by, bz)
+        if not (0.0 < n < _INF):
+            raise ValueError(f"cannot normalize quaternion {tuple(q1)!r} (norm {n})")
+        bw, bx, by, bz = bw / n, bx / n, by / n, bz / n
         d = aw * bw + ax * bx + ay * by + az * bz
         if d < 0.0 or (d == 0.0 and _tie_flips((aw, ax, ay, az), (bw, bx, by, bz))):
             bw, bx, by, bz = -bw, -bx, -by, -bz
-        dm = _hypot(bw - aw, bx - ax, by - ay, bz - az)
-        if dm == 0.0:
-            return (aw, ax, ay, az)
-        omega = 2.0 * _atan2(dm, _hypot(bw + aw, bx + ax, by + ay, bz + az))
+        cw, cx, cy, cz = bw - aw, bx - ax, by - ay, bz - az
+        dm2 = cw * cw + cx * cx + cy * cy + cz * cz
+        if dm2 > 1e-290:
+            dm = _sqrt(dm2)
+        else:  # equal, or so close that the squares underflow: hypot keeps the tiny differences
+            dm = _hypot(cw, cx, cy, cz)
+            if dm == 0.0:
+                return (aw, ax, ay, az)
+        cw, cx, cy, cz = bw + aw, bx + ax, by + ay, bz + az
+        omega = 2.0 * _atan2(dm, _sqrt(cw * cw + cx * cx + cy * cy + cz * cz))  # |b + a| >= sqrt(2)
         if omega > _TINY:
             s = _sin(omega)
             w0 = _sin((1.0 - t) * omega) / s
@@ -241,7 +258,7 @@ def _fix_ends_raw(out: Array, Q0: Array, Q1: Array, SG: Array, T: Array) -> Arra
 
 
 def _slerp_pair(a: Array, b: Array, T: Array) -> Array:
-    """One pair, many ``t``: the angle and the sign once, then two ``sin`` and a (2, 4) product per sample."""
+    """One pair, many ``t``: the sign and the angle once, then two ``sin`` and a (2, 4) product per sample."""
     aq: Quat = (float(a[0]), float(a[1]), float(a[2]), float(a[3]))
     bq: Quat = (float(b[0]), float(b[1]), float(b[2]), float(b[3]))
     d = aq[0] * bq[0] + aq[1] * bq[1] + aq[2] * bq[2] + aq[3] * bq[3]
@@ -262,7 +279,9 @@ def _slerp_pair(a: Array, b: Array, T: Array) -> Array:
         X[1] = T.reshape(-1)
         np.subtract(1.0, X[1], out=X[0])
         M = np.stack((a, b))
-    out: Array = np.dot(X.T, M).reshape(*T.shape, 4)
+    # einsum, not a BLAS product: the (2, 4) matrix is too small to gain from threads, and OpenBLAS's
+    # spinning threads slow everything down on a busy 2-core machine
+    out: Array = np.einsum("kn,ki->ni", X, M).reshape(*T.shape, 4)
     return _fix_ends(out, a, b, T)
 
 
