@@ -146,10 +146,10 @@ def normalize(q: Array | QuatIn) -> Quat | Array:
             raise ValueError(f"cannot normalize quaternion {tuple(q)!r} (norm {n})")
         return (w / n, x / n, y / n, z / n)
     Q = _batch(q)
-    n = _norm4(Q)
-    if not np.all((n > 0.0) & np.isfinite(n)):
+    N = _norm4(Q)
+    if not np.all((N > 0.0) & np.isfinite(N)):
         raise ValueError("cannot normalize a zero or non-finite quaternion in the batch")
-    result: Array = Q / n[..., None]
+    result: Array = Q / N[..., None]
     return result
 
 
