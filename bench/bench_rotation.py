@@ -110,16 +110,23 @@ def ratio_line(res: dict[str, list[float]], kind: str) -> str:
 
 
 def report(
-    title: str, res: dict[str, list[float]], per: int, unit: str, scale: float, a: str, b: str
+    title: str,
+    res: dict[str, list[float]],
+    per: int,
+    unit: str,
+    scale: float,
+    a: str,
+    b: str,
+    ratio: str = "speed-up (b / a)",
 ) -> None:
     def med(key: str) -> float:
         return statistics.median(res[key]) / per * scale
 
     print(f"\n{title}")
-    print(f"  {a:<38} wall {med('a_wall'):9.3f} {unit}   cpu {med('a_cpu'):9.3f} {unit}")
-    print(f"  {b:<38} wall {med('b_wall'):9.3f} {unit}   cpu {med('b_cpu'):9.3f} {unit}")
-    print(f"  speed-up (b / a) wall: {ratio_line(res, 'wall')}")
-    print(f"  speed-up (b / a) cpu:  {ratio_line(res, 'cpu')}")
+    print(f"  a: {a:<46} wall {med('a_wall'):9.3f} {unit}   cpu {med('a_cpu'):9.3f} {unit}")
+    print(f"  b: {b:<46} wall {med('b_wall'):9.3f} {unit}   cpu {med('b_cpu'):9.3f} {unit}")
+    print(f"  {ratio} wall: {ratio_line(res, 'wall')}")
+    print(f"  {ratio} cpu:  {ratio_line(res, 'cpu')}")
 
 
 # --------------------------------------------------------------------------------------------------
@@ -315,8 +322,8 @@ def bench_startup(rounds: int) -> None:
         1e3,
         "python -c pass",
         " ".join(Path(c).name if i == 0 else c for i, c in enumerate(cmd)),
+        ratio="cost ratio (b / a)",
     )
-    print("  (here the ratio is the cost of `bridge --help` in units of a bare interpreter start)")
     print(f"  modules imported by `bridge --help`: {len(modules)}; numpy among them: {has_numpy}")
     print(f"  scipy / matplotlib imported: {heavy if heavy else 'none'}")
     if heavy:
