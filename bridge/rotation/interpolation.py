@@ -334,7 +334,9 @@ def blend(quats: Array | Sequence[QuatIn], weights: Array | Sequence[float]) -> 
     """Weighted nlerp of n rotations: ``normalize(sum_i w_i s_i q_i / |q_i|)``.
 
     The signs ``s_i = ±1`` put every ``q_i`` on the side of the reference rotation, the one with the
-    largest weight (the first of equal ones), so ``q`` and ``-q`` blend as the same orientation. Weights
+    largest weight (the first of equal ones), with slerp's short-way rule (including its tie rule for
+    quaternions exactly 180 degrees from the reference), so ``q`` and ``-q`` blend as the same
+    orientation. Weights
     need not sum to one (only their ratios matter) and may be negative (extrapolation). ``blend([a, b],
     [1-t, t])`` equals ``nlerp(a, b, t)`` for ``t <= 1/2`` (the reference is then ``a``). An empty list,
     a weights/quaternions length mismatch, non-finite weights or a zero sum raise ``ValueError``.
@@ -354,8 +356,10 @@ def blend(quats: Array | Sequence[QuatIn], weights: Array | Sequence[float]) -> 
         units = [_unit(q) for q in quats]
         ref = units[max(range(n), key=lambda i: (ws[i], -i))]
         sw = sx = sy = sz = 0.0
-        for (w, x, y, z), k in zip(units, ws, strict=True):
-            if w * ref[0] + x * ref[1] + y * ref[2] + z * ref[3] < 0.0:
+        for q, k in zip(units, ws, strict=True):
+            w, x, y, z = q
+            d = w * ref[0] + x * ref[1] + y * ref[2] + z * ref[3]
+            if d < 0.0 or (d == 0.0 and _tie_flips(ref, q)):
                 k = -k
             sw += k * w
             sx += k * x
@@ -376,7 +380,7 @@ def blend(quats: Array | Sequence[QuatIn], weights: Array | Sequence[float]) -> 
     if not np.all(np.isfinite(W)):
         raise ValueError("blend weights must be finite")
     REF = np.take_along_axis(Q, np.argmax(W, axis=-1)[..., None, None], axis=-2)
-    signs = np.where(_dot_batch(Q, REF) < 0.0, -1.0, 1.0)
+    signs = _short_signs(REF, Q, _dot_batch(Q, REF))
     M = np.einsum("...n,...ni->...i", W * signs, Q)
     N = np.sqrt(_dot_batch(M, M))
     if not np.all(N > 0.0):

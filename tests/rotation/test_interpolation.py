@@ -432,6 +432,23 @@ def test_squad_takes_the_short_way_when_keys_flip_sign() -> None:
     assert keys_length <= length < 1.3 * keys_length  # a detour would add ~2 pi per flipped segment
 
 
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.floats(0.05, 2.5), st.lists(st.booleans(), min_size=5, max_size=5))
+def test_squad_properties_on_random_tracks(seed: int, step: float, flips: list[bool]) -> None:
+    keys = _track(5, seed, step)
+    raw = keys * np.where(flips, -1.0, 1.0)[:, None]
+    ctrl = squad_controls(raw)
+    for i in range(4):
+        assert angle_between(_eval_squad(raw, ctrl, i, 0.0), tuple(keys[i])) <= 1e-15
+        assert angle_between(_eval_squad(raw, ctrl, i, 1.0), tuple(keys[i + 1])) <= 1e-15
+        mid = _eval_squad(raw, ctrl, i, 0.5)
+        # never a detour: the middle of a segment stays near the keys' geodesic
+        gap = angle_between(tuple(keys[i]), tuple(keys[i + 1]))
+        assert angle_between(mid, tuple(keys[i])) <= gap
+        assert angle_between(mid, tuple(keys[i + 1])) <= gap
+    assert _key_velocity_jump(raw, ctrl, [1.0] * 4, 1e-4) < 1e-5
+
+
 def test_squad_batch_matches_scalar() -> None:
     keys = _track(5, 6)
     ctrl = squad_controls(keys)
