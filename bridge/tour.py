@@ -69,7 +69,7 @@ def sample(keyframes: Keyframes, rate_hz: float, interp: Interp = "slerp") -> Sa
         elif interp == "nlerp":
             q = nlerp(q0, q1, alpha)
         elif interp == "squad":
-            ctrl = squad_controls(keys)
+            ctrl = squad_controls(keys, times)
             q = squad(q0, q1, ctrl[seg], ctrl[seg + 1], alpha)
         else:
             raise ValueError(f"unknown interpolation {interp!r}")

@@ -256,6 +256,10 @@ def _cross(a: Array, b: Array) -> Array:
 # --- constraint axes ------------------------------------------------------------------------------------
 
 
+_TINY = 2.0**-500
+_UPSCALE = 2.0**600
+
+
 @overload
 def constrain_to_axis(p: Sequence[float], axis: Sequence[float]) -> Vec3: ...
 @overload
@@ -273,6 +277,10 @@ def constrain_to_axis(p: Array | Sequence[float], axis: Array | Sequence[float])
         d = ax * px + ay * py + az * pz
         ox, oy, oz = px - d * ax, py - d * ay, pz - d * az
         n = _hypot(ox, oy, oz)
+        if 0.0 < n < _TINY:
+            # Subnormal components lose bits in the division: rescale exactly by a power of two first.
+            ox, oy, oz = ox * _UPSCALE, oy * _UPSCALE, oz * _UPSCALE
+            n = _hypot(ox, oy, oz)
         if n > 0.0:
             if oz < 0.0:
                 n = -n
@@ -289,6 +297,10 @@ def constrain_to_axis(p: Array | Sequence[float], axis: Array | Sequence[float])
     D = np.einsum("...i,...i->...", A, P)
     O = P - D[..., None] * A
     N = np.hypot(np.hypot(O[..., 0], O[..., 1]), O[..., 2])  # no underflow, like the scalar path
+    tiny = (N > 0.0) & (N < _TINY)
+    if np.any(tiny):
+        O = np.where(tiny[..., None], O * _UPSCALE, O)
+        N = np.hypot(np.hypot(O[..., 0], O[..., 1]), O[..., 2])
     N = np.where(O[..., 2] < 0.0, -N, N)
     H = np.hypot(A[..., 0], A[..., 1])
     Hs = np.where(H == 0.0, 1.0, H)
