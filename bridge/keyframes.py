@@ -43,6 +43,13 @@ class Keyframes:
         return len(self.times)
 
 
+def _json_number(value: object, where: str, field: str) -> float:
+    # JSON numbers only: a string such as "0.5", a bool or null is not a number in JSON.
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InputError(f"{where}: {field} is not a number: {json.dumps(value)}")
+    return _number(value, where, field)
+
+
 def _number(text: object, where: str, field: str) -> float:
     if isinstance(text, bool) or not isinstance(text, (int, float, str)):
         raise InputError(f"{where}: {field} is not a number: {text!r}")
@@ -159,19 +166,20 @@ def parse_jsonl(text: str, source: str) -> Keyframes:
             raise InputError(f"{where}: expected a JSON object, got {type(obj).__name__}")
         if "t" not in obj:
             raise InputError(f"{where}: missing key 't'")
-        t = _number(obj["t"], where, "t")
+        t = _json_number(obj["t"], where, "t")
         if "q" in obj:
             raw = obj["q"]
             if not isinstance(raw, list) or len(raw) != 4:
                 raise InputError(f"{where}: q must be a list of 4 numbers [w, x, y, z], got {raw!r}")
-            w, x, y, z = (_number(v, where, f"q[{i}]") for i, v in enumerate(raw))
+            w, x, y, z = (_json_number(v, where, f"q[{i}]") for i, v in enumerate(raw))
             q = _unit((w, x, y, z), where)
         elif "pan_deg" in obj or "tilt_deg" in obj:
             for key in ("pan_deg", "tilt_deg"):
                 if key not in obj:
                     raise InputError(f"{where}: missing key {key!r}")
             q = _pan_tilt(
-                _number(obj["pan_deg"], where, "pan_deg"), _number(obj["tilt_deg"], where, "tilt_deg")
+                _json_number(obj["pan_deg"], where, "pan_deg"),
+                _json_number(obj["tilt_deg"], where, "tilt_deg"),
             )
         else:
             raise InputError(f"{where}: missing key 'q' (or 'pan_deg' and 'tilt_deg')")
@@ -195,7 +203,7 @@ def load_keyframes(path: str | Path) -> Keyframes:
     """Read and parse a keyframe file; unreadable files raise :class:`InputError` naming them."""
     source = str(path)
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        text = Path(path).read_text(encoding="utf-8-sig")  # a BOM (Excel) is not data
     except FileNotFoundError:
         raise InputError(f"{source}: no such file") from None
     except IsADirectoryError:

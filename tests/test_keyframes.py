@@ -79,7 +79,7 @@ def test_csv_errors_name_file_and_line(text: str, message: str) -> None:
             '{"t": 0, "q": [1, 0, 0, 0]}\n{"t": 1, "q": [0, 0, 0, 0]}\n',
             "t.jsonl:2: the quaternion [0.0, 0.0, 0.0, 0.0] is zero and is no orientation",
         ),
-        ('{"t": 0, "q": [1, 0, "x", 0]}\n', "t.jsonl:1: q[2] is not a number: 'x'"),
+        ('{"t": 0, "q": [1, 0, "x", 0]}\n', 't.jsonl:1: q[2] is not a number: "x"'),
         (
             '{"t": 0, "q": [1, 0, 0]}\n',
             "t.jsonl:1: q must be a list of 4 numbers [w, x, y, z], got [1, 0, 0]",
@@ -91,7 +91,10 @@ def test_csv_errors_name_file_and_line(text: str, message: str) -> None:
             '{"t": 0, "q": [1, 0, 0, 0]}\n{"t": 0, "q": [1, 0, 0, 0]}\n',
             "t.jsonl:2: time 0 does not increase (previous keyframe at 0)",
         ),
-        ('{"t": true, "q": [1, 0, 0, 0]}\n', "t.jsonl:1: t is not a number: True"),
+        ('{"t": true, "q": [1, 0, 0, 0]}\n', "t.jsonl:1: t is not a number: true"),
+        ('{"t": "0.5", "q": [1, 0, 0, 0]}\n', 't.jsonl:1: t is not a number: "0.5"'),
+        ('{"t": 0, "q": [1, null, 0, 0]}\n', "t.jsonl:1: q[1] is not a number: null"),
+        ('{"t": 0, "pan_deg": 1e999, "tilt_deg": 0}\n', "t.jsonl:1: pan_deg is not a finite number: inf"),
         ('{"t": 0, "q": [1, 0, 0, 0]\n', "t.jsonl:1: not valid JSON: Expecting ',' delimiter"),
         ("[1, 2]\n", "t.jsonl:1: expected a JSON object, got list"),
         ("\n\n", "t.jsonl: no keyframes"),
@@ -106,6 +109,12 @@ def test_jsonl_errors_name_file_and_line(text: str, message: str) -> None:
 def test_format_chosen_by_suffix_then_content() -> None:
     assert parse_keyframes('{"t": 0, "q": [1, 0, 0, 0]}\n', "tour.txt").times == (0.0,)
     assert parse_keyframes("t,pan_deg,tilt_deg\n0,0,0\n", "tour.txt").times == (0.0,)
+
+
+def test_bom_and_crlf(tmp_path: Path) -> None:
+    f = tmp_path / "excel.csv"
+    f.write_bytes(b"\xef\xbb\xbft,pan_deg,tilt_deg\r\n0,1,2\r\n1,3,4\r\n")
+    assert load_keyframes(f).times == (0.0, 1.0)
 
 
 def test_load_errors(tmp_path: Path) -> None:
