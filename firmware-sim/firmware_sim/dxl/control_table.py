@@ -125,6 +125,11 @@ class ModelSpec:
             return self._owner[address]
         return None
 
+    def defined_in(self, start: int, end: int) -> bool:
+        """True when any address in ``start..end-1`` belongs to an item."""
+        owner = self._owner
+        return any(owner[a] is not None for a in range(max(0, start), min(end, len(owner))))
+
     def defaults(self) -> bytearray:
         """The memory image after a factory reset (live values left 0)."""
         mem = bytearray(self.table_size)

@@ -7,8 +7,10 @@ registers.
 
 Rules implemented (e-manual X-series control table and Protocol 2.0 error table):
 
-- Reads: any range inside the table is answered; bytes of undefined gaps read 0. A range running past
-  the last address is an Access error (7) with no data.
+- Reads: a range that touches at least one defined item is answered, the bytes of undefined gaps inside
+  it reading 0 (so a host can read a whole block, as Dynamixel Wizard does); a range lying wholly in an
+  undefined area, or running past the last address, is an Access error (7) with no data (e-manual error
+  table: "Attempted to read a value from an Address that ... has not been defined").
 - Writes are checked as a whole before anything changes, in this order: a range touching an undefined
   address or past the end, or a read-only item -> Access error (7); an EEPROM item (address < 64) while
   Torque Enable is 1 -> Access error (7); a range cutting an item in two -> Data Length error (5); a value
@@ -455,9 +457,16 @@ class Servo:
         if length <= 0:
             return ErrorNumber.DATA_LENGTH, b""
         end = address + length
-        if address < 0 or end > self.spec.table_size:
+        spec = self.spec
+        if address < 0 or end > spec.table_size:
             return ErrorNumber.ACCESS, b""
-        indirect = self.spec.indirect_address
+        if (
+            spec.item_at(address) is None
+            and spec.item_at(end - 1) is None
+            and not spec.defined_in(address, end)
+        ):
+            return ErrorNumber.ACCESS, b""
+        indirect = spec.indirect_address
         if indirect and end > indirect[0][1]:
             return ErrorNumber.NONE, self._read_indirect(address, end)
         return ErrorNumber.NONE, bytes(self.mem[address:end])

@@ -33,7 +33,7 @@ def test_factory_state() -> None:
     assert Servo(XM430_W350).value("Goal Current") == 1193
 
 
-def test_reads_gaps_as_zeros_and_refuses_past_the_end() -> None:
+def test_reads_gaps_as_zeros_and_refuses_undefined_areas_and_past_the_end() -> None:
     s = Servo(XL430_W250)
     assert s.read(0, 8) == (0, bytes((0x24, 0x04, 0, 0, 0, 0, 48, 1)))
     err, data = s.read(60, 8)  # 60 startup, 61-62 gap, 63 shutdown, 64 torque, 65 LED, 66-67 gap
@@ -41,7 +41,12 @@ def test_reads_gaps_as_zeros_and_refuses_past_the_end() -> None:
     assert s.read(661, 1) == (0, b"\x00")
     assert s.read(661, 2) == (ErrorNumber.ACCESS, b"")
     assert s.read(10, 0) == (ErrorNumber.DATA_LENGTH, b"")
-    assert s.read(148, 20) == (ErrorNumber.NONE, bytes(20))  # the gap before Indirect Address 1
+    # wholly undefined (the gap before Indirect Address 1, the reserved 14-19): Access error
+    assert s.read(148, 20) == (ErrorNumber.ACCESS, b"")
+    assert s.read(14, 1) == (ErrorNumber.ACCESS, b"")
+    assert s.read(14, 6) == (ErrorNumber.ACCESS, b"")
+    # starting in a gap but reaching an item: answered, the gap as zeros
+    assert s.read(147, 23) == (ErrorNumber.NONE, bytes(21) + bytes((224, 0)))
     assert Servo(XC330_M288).read(227, 2) == (ErrorNumber.ACCESS, b"")
 
 
