@@ -26,6 +26,9 @@ ALERT_BIT = 0x80
 # Longest packet the simulated firmware accepts (whole packet, header to CRC); the SDK's own limit.
 MAX_PACKET_LEN = 1024
 _MIN_LENGTH_FIELD = 3  # instruction + CRC
+#: e-manual "Byte to Byte Time": more than 1.5 ms between bytes of an instruction packet is a
+#: communication problem; the servo waits for the next header.
+BYTE_TO_BYTE_TIMEOUT_S = 0.0015
 
 _STUFF_PATTERN = b"\xff\xff\xfd"
 _STUFFED = b"\xff\xff\xfd\xfd"
@@ -261,12 +264,12 @@ class PacketParser:
       byte after its header (stuffing guarantees no header inside a well-formed packet, so a corrupt
       LEN cannot swallow the packet that follows).
     - Status packets (instruction 0x55, other servos talking on a shared bus) are skipped.
-    - ``idle_timeout_s``: when a new chunk arrives this long after the previous one, a partially
-      received packet is dropped (the firmware's inter-byte timeout), so a torn packet does not
+    - ``idle_timeout_s``: when a new chunk arrives more than this after the previous one, a partially
+      received packet is dropped (the e-manual's 1.5 ms byte-to-byte time), so a torn packet does not
       glue itself to the next.
     """
 
-    def __init__(self, idle_timeout_s: float | None = 0.1) -> None:
+    def __init__(self, idle_timeout_s: float | None = BYTE_TO_BYTE_TIMEOUT_S) -> None:
         self._buf = bytearray()
         self._idle = idle_timeout_s
         self._last: float | None = None

@@ -562,6 +562,16 @@ def test_garbage_before_a_header_is_skipped(rig: Rig) -> None:
     assert h.silent()
 
 
+def test_a_torn_packet_is_dropped_after_the_byte_to_byte_time(rig: Rig) -> None:
+    h = rig.host
+    ping = instruction(1, PING)
+    h.send(ping[:6])
+    time.sleep(0.02)  # e-manual: more than 1.5 ms between bytes, the servo waits for the next header
+    h.send(ping)
+    assert h.receive().raw == status(1, 0, ping_params(XL430, rig.firmware(1)))
+    assert h.silent()
+
+
 def test_return_delay_time_with_wire_timing(start_sim: SimFactory) -> None:
     bus = Bus.create([1], "XL430-W250")
     sim = start_sim(bus, clock=clock_from_zero(), wire_timing=True)
