@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from bridge.keyframes import Keyframes
-from bridge.rotation.gimbal import pan_tilt_from_quat
+from bridge.rotation.gimbal import pan_tilt_from_quat, unwrap_pan
 from bridge.rotation.quaternion import rotate
 
 
@@ -34,10 +34,12 @@ def plot_tour(samples: Any, keyframes: Keyframes, path: Path, title: str = "") -
     try:
         ax_pan = fig.add_subplot(2, 2, 1)
         ax_tilt = fig.add_subplot(2, 2, 3, sharex=ax_pan)
-        ax_pan.plot(samples.t, np.degrees(samples.pan), color="tab:blue", lw=1.5, label="path")
+        # Plotted continuous (no 360 deg jumps), whether or not the CSV was unwrapped.
+        pan_deg = np.degrees(unwrap_pan(np.asarray(samples.pan, dtype=np.float64)))
+        ax_pan.plot(samples.t, pan_deg, color="tab:blue", lw=1.5, label="path")
         # Keyframe pans shown on the same branch as the nearest sample, so markers sit on the curve.
         idx = np.clip(np.searchsorted(samples.t, key_t), 0, len(samples.t) - 1)
-        near = np.degrees(samples.pan[idx])
+        near = pan_deg[idx]
         key_pan = key_pt[:, 0] + 360.0 * np.round((near - key_pt[:, 0]) / 360.0)
         ax_pan.plot(key_t, key_pan, "o", color="tab:red", ms=4, label="keyframes")
         ax_pan.set_ylabel("pan (deg)")

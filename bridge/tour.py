@@ -22,7 +22,11 @@ INTERPOLATIONS: tuple[Interp, ...] = ("slerp", "nlerp", "squad")
 
 @dataclass(frozen=True)
 class Samples:
-    """Sampled path: times (s), quaternions (n, 4), pan and tilt (rad, pan continuous)."""
+    """Sampled path: times (s), quaternions (n, 4), pan and tilt (rad).
+
+    ``pan`` is ``atan2(d_y, d_x)`` in ``(-pi, pi]`` unless the path was sampled with ``unwrap=True``
+    (then each value is the one nearest its predecessor and may leave that range).
+    """
 
     t: Array
     q: Array
@@ -44,17 +48,26 @@ def sample_times(t0: float, t_last: float, rate_hz: float) -> Array:
     return result
 
 
-def sample(keyframes: Keyframes, rate_hz: float, interp: Interp = "slerp") -> Samples:
+def sample(keyframes: Keyframes, rate_hz: float, interp: Interp = "slerp", unwrap: bool = False) -> Samples:
     """Sample the tour at ``rate_hz`` from its first to its last keyframe.
 
-    Keyframe signs are made continuous first, so neighbours that flip sign (the same orientation
-    written as ``-q``) still take the short way, and the output quaternions are sign-continuous.
-    ``slerp`` and ``nlerp`` interpolate between neighbours; ``squad`` runs Shoemake's C1 spline
-    through all keyframes.
+    ``slerp`` (Gortler's ``(cn(q1 q0^-1))**a q0``) and ``nlerp`` interpolate between neighbours, each
+    segment on its own: a sample with ``t_i <= t < t_i+1`` comes from keys ``i`` and ``i+1`` (the last
+    sample, ``t == t_last``, ends the last segment). Each segment starts at its first key as written
+    (normalized), so a sample at a key time reproduces that key, and ends at the short-way sign of the
+    next key: neighbours that flip sign (the same orientation written as ``-q``) still take the short
+    way, but the output quaternions change sign where the file's keys do (``q`` and ``-q`` are one
+    orientation). ``squad`` runs Shoemake's C1 spline through all keyframes after making their signs
+    continuous (from the first key), so its output is sign-continuous.
+
+    Pan and tilt come from the forward vector (:func:`bridge.rotation.gimbal.pan_tilt_from_quat`); pan is
+    in ``(-pi, pi]`` unless ``unwrap``.
     """
     times = np.asarray(keyframes.times, dtype=np.float64)
-    keys = make_continuous(np.asarray(keyframes.quats, dtype=np.float64))
+    keys = np.asarray(keyframes.quats, dtype=np.float64)
     t = sample_times(float(times[0]), float(times[-1]), rate_hz)
+    if interp not in INTERPOLATIONS:
+        raise ValueError(f"unknown interpolation {interp!r}")
     if len(times) == 1:
         q = np.broadcast_to(keys[0], (len(t), 4)).copy()
     else:
@@ -62,17 +75,14 @@ def sample(keyframes: Keyframes, rate_hz: float, interp: Interp = "slerp") -> Sa
         t_a = times[seg]
         t_b = times[seg + 1]
         alpha = (t - t_a) / (t_b - t_a)
-        q0 = keys[seg]
-        q1 = keys[seg + 1]
         if interp == "slerp":
-            q = slerp(q0, q1, alpha)
+            q = slerp(keys[seg], keys[seg + 1], alpha)
         elif interp == "nlerp":
-            q = nlerp(q0, q1, alpha)
-        elif interp == "squad":
-            ctrl = squad_controls(keys, times)
-            q = squad(q0, q1, ctrl[seg], ctrl[seg + 1], alpha)
+            q = nlerp(keys[seg], keys[seg + 1], alpha)
         else:
-            raise ValueError(f"unknown interpolation {interp!r}")
+            keys = make_continuous(keys)
+            ctrl = squad_controls(keys, times)
+            q = squad(keys[seg], keys[seg + 1], ctrl[seg], ctrl[seg + 1], alpha)
     pt = pan_tilt_from_quat(q)
-    pan = unwrap_pan(pt[..., 0])
+    pan = unwrap_pan(pt[..., 0]) if unwrap else pt[..., 0].copy()
     return Samples(t=t, q=q, pan=pan, tilt=pt[..., 1].copy())

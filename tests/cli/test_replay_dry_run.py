@@ -77,7 +77,19 @@ def test_sign_flipped_keyframes_take_the_short_way(capsys: pytest.CaptureFixture
     assert pans.max() < 90 + 1e-9
     assert np.max(np.abs(np.diff(pans))) < 60.0 / 20 + 1e-9  # largest span: 90 -> 30 in 1 s
     q = np.array([[r["qw"], r["qx"], r["qy"], r["qz"]] for r in data])
-    assert np.all(np.einsum("ij,ij->i", q[1:], q[:-1]) > 0.99)  # sign-continuous output
+    # each segment starts at its first key as written; within a segment the path is sign-continuous
+    keys = [(1.0, 0.0, 0.0, 0.0), (-0.9238795325112867, 0.0, 0.0, -0.3826834323650898)]
+    assert tuple(q[0]) == keys[0]
+    assert tuple(q[20]) == keys[1]
+    assert np.all(np.einsum("ij,ij->i", q[1:20], q[:19]) > 0.99)
+    assert float(np.dot(q[19], q[20])) < -0.99  # the file flips sign at t = 1: so does the output
+
+
+def test_squad_output_is_sign_continuous(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, _ = run(["replay", str(SIGN_FLIP), "--dry-run", "--rate", "20", "--interp", "squad"], capsys)
+    assert code == 0
+    q = np.array([[r["qw"], r["qx"], r["qy"], r["qz"]] for r in rows(out)])
+    assert np.all(np.einsum("ij,ij->i", q[1:], q[:-1]) > 0.99)
 
 
 @pytest.mark.parametrize("interp", ["nlerp", "squad"])
@@ -85,17 +97,36 @@ def test_other_interpolations_pass_through_keyframes(interp: str, capsys: pytest
     code, out, _ = run(["replay", str(SURVEY), "--dry-run", "--rate", "2", "--interp", interp], capsys)
     assert code == 0
     by_t = {r["t"]: r for r in rows(out)}
-    for t, pan, tilt in [(0.0, 0, 0), (1.5, 45, 10), (3.0, 90, 25), (5.0, -150 + 360, -10), (8.0, 360, 0)]:
+    for t, pan, tilt in [(0.0, 0, 0), (1.5, 45, 10), (3.0, 90, 25), (5.0, -150, -10), (8.0, 0, 0)]:
         assert by_t[t]["pan_deg"] == pytest.approx(pan, abs=1e-9)
         assert by_t[t]["tilt_deg"] == pytest.approx(tilt, abs=1e-9)
 
 
-def test_pan_is_continuous_across_180(capsys: pytest.CaptureFixture[str]) -> None:
+def test_pan_is_atan2_in_half_open_range_by_default(capsys: pytest.CaptureFixture[str]) -> None:
     code, out, _ = run(["replay", str(SURVEY), "--dry-run", "--rate", "50"], capsys)
+    assert code == 0
+    data = rows(out)
+    pans = np.array([r["pan_deg"] for r in data])
+    assert pans.min() > -180.0
+    assert pans.max() <= 180.0
+    jumps = np.nonzero(np.abs(np.diff(pans)) > 2.0)[0]
+    assert len(jumps) == 1  # 150 -> -150 goes through 180 once: the wrap is the only jump
+    t_jump = data[int(jumps[0])]["t"]
+    assert 4.0 < t_jump < 5.0
+    assert pans[jumps[0]] > 170.0
+    assert pans[jumps[0] + 1] < -170.0
+
+
+def test_unwrap_pan_is_continuous_across_180(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, _ = run(["replay", str(SURVEY), "--dry-run", "--rate", "50", "--unwrap-pan"], capsys)
     assert code == 0
     pans = np.array([r["pan_deg"] for r in rows(out)])
     assert np.max(np.abs(np.diff(pans))) < 2.0
     assert pans.max() > 180.0  # 150 -> -150 went through 180, not back through 0
+    assert pans[-1] == pytest.approx(360.0, abs=1e-9)
+    code, wrapped, _ = run(["replay", str(SURVEY), "--dry-run", "--rate", "50"], capsys)
+    other = np.array([r["pan_deg"] for r in rows(wrapped)])
+    assert np.allclose(np.mod(pans - other + 180.0, 360.0) - 180.0, 0.0, atol=1e-9)
 
 
 def test_output_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
