@@ -116,7 +116,7 @@ class Bus:
             seen.add(servo_id)
             name = (models_of or {}).get(servo_id, model)
             if name.strip().upper() in ("AX-12A", "AX-12"):
-                servos.append(p1.AxServo(servo_id=servo_id, baud_index=_ax_baud_index(baud)))
+                servos.append(p1.AxServo(servo_id=servo_id, baud_index=ax_baud_index(baud)))
                 continue
             try:
                 spec = model_spec(name)
@@ -444,7 +444,7 @@ class Bus:
             self._reindex()
 
 
-def _ax_baud_index(baud: int) -> int:
+def ax_baud_index(baud: int) -> int:
     """The AX-12A Baud Rate register value (2 Mbps / (n + 1)) closest to ``baud``; ValueError if none is
     within the UART tolerance."""
     n = max(0, min(254, round(2_000_000 / baud) - 1))

@@ -1,5 +1,10 @@
 """``firmware-sim dxl``: a bus of simulated Dynamixel X-series servos on a pseudo-terminal.
 
+``--model AX-12A`` (or ``--model-of ID=AX-12A``) puts Protocol 1.0 AX-12A servos on the bus, alone or
+next to X-series ones; their baud rates are 2,000,000 / (n + 1) bit/s, so ``--baud`` must be within
+the 3 % UART tolerance of one of those (57600 -> n = 34, 57143 bit/s; 1000000 -> n = 1, the AX-12A's
+factory rate).
+
 Prints exactly one line starting with ``ready`` on stdout once it answers packets, then runs until
 SIGINT/SIGTERM, removes PATH and the control socket, and exits 0. See docs/firmware-sim.md.
 """
@@ -29,10 +34,15 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
     p = sub.add_parser(
         "dxl",
         help="simulated Dynamixel X-series servos on a pseudo-terminal",
-        description="Simulated Dynamixel X-series servos (Protocol 2.0) behind a pseudo-terminal at PATH.",
+        description="Simulated Dynamixel X-series servos (Protocol 2.0) and AX-12A servos (Protocol 1.0) "
+        "behind a pseudo-terminal at PATH.",
     )
     p.add_argument("--ids", metavar="ID[,ID...]", help="servo ids on the bus, e.g. 1,2 (required)")
-    p.add_argument("--model", default="XL430-W250", help="model of every servo (default: %(default)s)")
+    p.add_argument(
+        "--model",
+        default="XL430-W250",
+        help="model of every servo: XL430-W250, XM430-W350, XC330-M288 or AX-12A (default: %(default)s)",
+    )
     p.add_argument("--link", metavar="PATH", help="symlink to create for the pty device (required)")
     p.add_argument(
         "--model-of", metavar="ID=MODEL", action="append", default=[], help="model of one servo (repeatable)"
@@ -65,11 +75,17 @@ def parse_ids(text: str | None) -> list[int]:
     return ids
 
 
+AX_MODEL = "AX-12A"
+_AX_NAMES = ("AX-12A", "AX-12")
+
+
 def parse_model(text: str, option: str) -> str:
+    if text.strip().upper() in _AX_NAMES:
+        return AX_MODEL
     try:
         return model_spec(text).name
     except KeyError as exc:
-        raise SimInputError(f"{option}: {exc.args[0]}") from None
+        raise SimInputError(f"{option}: {exc.args[0][:-1]}, {AX_MODEL})") from None
 
 
 def parse_models_of(items: list[str], ids: list[int]) -> dict[int, str]:
@@ -100,7 +116,15 @@ def parse_baud(text: str, models: list[str]) -> int:
         baud = int(text)
     except ValueError:
         raise SimInputError(f"--baud: {text!r} is not a number of bit/s") from None
+    from firmware_sim.dxl.bus import ax_baud_index
+
     for name in models:
+        if name == AX_MODEL:
+            try:
+                ax_baud_index(baud)
+            except ValueError as exc:
+                raise SimInputError(f"--baud: {exc}") from None
+            continue
         rates = sorted(model_spec(name).baud_rates.values())
         if baud not in rates:
             raise SimInputError(

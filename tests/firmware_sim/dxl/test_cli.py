@@ -104,6 +104,32 @@ def test_state_file_keeps_eeprom_across_runs(tmp_path: Path, sims: list[Sim]) ->
     assert second.finish()[0] == 0
 
 
+def test_ax_12a_servos_speak_protocol_1_next_to_x_series_and_keep_their_eeprom(
+    tmp_path: Path, sims: list[Sim]
+) -> None:
+    path, state = tmp_path / "dxl0", tmp_path / "eeprom.json"
+    args = ("--ids", "1,2", "--model", "AX-12A", "--model-of", "2=XL430-W250", "--baud", "1000000")
+    sims.append(first := Sim(*args, "--link", str(path), "--state", str(state)))
+    assert first.ready_line.startswith("ready ")
+    port = open_port(path, 1_000_000)
+    p1, p2 = sdk.PacketHandler(1.0), sdk.PacketHandler(2.0)
+    assert p1.ping(port, 1) == (12, OK, 0)  # AX-12A model number 12
+    assert p2.ping(port, 2) == (1060, OK, 0)
+    with port.impatient():
+        assert p2.ping(port, 1) == (0, sdk.COMM_RX_TIMEOUT, 0)  # the AX-12A does not speak 2.0
+    assert p1.read1ByteTxRx(port, 1, 4) == (1, OK, 0)  # Baud Rate register: 2 Mbps / (1 + 1)
+    assert p1.write1ByteTxRx(port, 1, 5, 10) == (OK, 0)  # Return Delay Time (EEPROM)
+    assert p1.write1ByteTxRx(port, 1, 25, 1) == (OK, 0)  # LED (RAM)
+    port.closePort()
+    assert first.finish()[0] == 0
+    sims.append(second := Sim(*args, "--link", str(path), "--state", str(state)))
+    port = open_port(path, 1_000_000)
+    assert p1.read1ByteTxRx(port, 1, 5) == (10, OK, 0)
+    assert p1.read1ByteTxRx(port, 1, 25) == (0, OK, 0)
+    port.closePort()
+    assert second.finish()[0] == 0
+
+
 def test_drop_rate_and_wire_timing_options_reach_the_server(tmp_path: Path, sims: list[Sim]) -> None:
     path = tmp_path / "dxl0"
     sims.append(
@@ -131,7 +157,7 @@ def test_bad_arguments_exit_2_with_one_line_from_the_real_command(tmp_path: Path
     assert proc.stdout == ""
     assert proc.stderr == (
         "firmware-sim: error: --model: unknown Dynamixel model 'XL999' "
-        "(known: XL430-W250, XM430-W350, XC330-M288)\n"
+        "(known: XL430-W250, XM430-W350, XC330-M288, AX-12A)\n"
     )
     assert not os.path.lexists(path)
 
@@ -156,6 +182,10 @@ def test_bad_arguments_exit_2_with_one_line_from_the_real_command(tmp_path: Path
             "(supported: 9600, 57600, 115200, 1000000, 2000000, 3000000, 4000000)",
         ),
         (["--ids", "1", "--baud", "fast"], "--baud: 'fast' is not a number of bit/s"),
+        (
+            ["--ids", "1", "--model", "ax-12a", "--baud", "1500000"],
+            "--baud: baud 1500000 is not an AX-12A baud rate (2000000 / (n + 1))",
+        ),
     ],
 )
 def test_bad_arguments_are_one_line_errors(

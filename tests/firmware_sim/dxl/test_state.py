@@ -17,7 +17,8 @@ A_ID, A_RETURN_DELAY, A_HOMING_OFFSET = 7, 9, 20
 
 def fresh() -> dict[int, Servo]:
     bus = Bus.create([1, 2], "XL430-W250", models_of={2: "XM430-W350"})
-    return dict(zip([1, 2], bus.all_servos, strict=True))
+    servos = [s for s in bus.all_servos if isinstance(s, Servo)]
+    return dict(zip([1, 2], servos, strict=True))
 
 
 def test_a_missing_file_is_factory_state_and_nothing_is_written_until_a_change(tmp_path: Path) -> None:
