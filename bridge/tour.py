@@ -24,7 +24,7 @@ INTERPOLATIONS: tuple[Interp, ...] = ("slerp", "nlerp", "squad")
 class Samples:
     """Sampled path: times (s), quaternions (n, 4), pan and tilt (rad).
 
-    ``pan`` is ``atan2(d_y, d_x)`` in ``(-pi, pi]`` unless the path was sampled with ``unwrap=True``
+    ``pan`` is ``atan2(d_y, d_x)`` in ``[-pi, pi]`` unless the path was sampled with ``unwrap=True``
     (then each value is the one nearest its predecessor and may leave that range).
     """
 
@@ -61,7 +61,8 @@ def sample(keyframes: Keyframes, rate_hz: float, interp: Interp = "slerp", unwra
     continuous (from the first key), so its output is sign-continuous.
 
     Pan and tilt come from the forward vector (:func:`bridge.rotation.gimbal.pan_tilt_from_quat`); pan is
-    in ``(-pi, pi]`` unless ``unwrap``.
+    ``atan2(d_y, d_x)`` itself, in ``[-pi, pi]`` (``-pi`` only where ``atan2`` gives it, e.g. a key written
+    at pan -180 deg), unless ``unwrap``: then continuous, starting in ``(-pi, pi]``.
     """
     times = np.asarray(keyframes.times, dtype=np.float64)
     keys = np.asarray(keyframes.quats, dtype=np.float64)
@@ -83,6 +84,6 @@ def sample(keyframes: Keyframes, rate_hz: float, interp: Interp = "slerp", unwra
             keys = make_continuous(keys)
             ctrl = squad_controls(keys, times)
             q = squad(keys[seg], keys[seg + 1], ctrl[seg], ctrl[seg + 1], alpha)
-    pt = pan_tilt_from_quat(q)
+    pt = pan_tilt_from_quat(q, half_open=unwrap)
     pan = unwrap_pan(pt[..., 0]) if unwrap else pt[..., 0].copy()
     return Samples(t=t, q=q, pan=pan, tilt=pt[..., 1].copy())

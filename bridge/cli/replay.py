@@ -3,8 +3,9 @@
 The dry run samples the interpolated orientation path at ``t = t0 + k / HZ`` for every ``k`` with
 ``t <= t_last`` and writes ``t,qw,qx,qy,qz,pan_deg,tilt_deg`` rows. It is the path itself: no speed
 or joint limits are applied. ``pan_deg`` is ``atan2(d_y, d_x)`` of the forward vector ``d = q (1, 0, 0)``,
-in ``(-180, 180]``; ``--unwrap-pan`` makes it continuous instead (each value nearest the previous one). Live replay on the servos needs the servo bus and is not available yet;
-without ``--dry-run`` the command refuses (exit 2) and nothing moves.
+in ``[-180, 180]`` as atan2 gives it; ``--unwrap-pan`` makes it continuous instead (each value nearest the
+previous one). Live replay on the servos needs the servo bus and is not available yet; without
+``--dry-run`` the command refuses (exit 2) and nothing moves. The full contract: ``docs/conventions.md``.
 """
 
 from __future__ import annotations
@@ -50,9 +51,9 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
             "limits. Quaternions: each slerp/nlerp segment starts at its first key as written (normalized) "
             "and ends at the short-way sign of the next key, so q may change sign where the file's keys do "
             "(q and -q are one orientation); squad output is sign-continuous. pan_deg = atan2(d_y, d_x) and "
-            "tilt_deg = atan2(d_z, hypot(d_x, d_y)) of the forward vector d = q (1,0,0); pan_deg is wrapped "
-            "to (-180, 180] unless --unwrap-pan. At tilt +-90 the pan comes from the camera's up vector. "
-            "Two keys exactly 180 deg apart: see docs/conventions.md."
+            "tilt_deg = atan2(d_z, hypot(d_x, d_y)) of the forward vector d = q (1,0,0); pan_deg is atan2's "
+            "own value in [-180, 180] unless --unwrap-pan. At tilt +-90 the pan comes from the camera's up "
+            "vector. Two keys exactly 180 deg apart: see docs/conventions.md."
         ),
     )
     p.add_argument("file", metavar="FILE", help="keyframe file (.csv or .jsonl)")
@@ -67,7 +68,7 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
     p.add_argument(
         "--unwrap-pan",
         action="store_true",
-        help="write pan_deg continuous (nearest the previous row; may pass +-180) instead of in (-180, 180]",
+        help="write pan_deg continuous (nearest the previous row; may pass +-180), not atan2's [-180, 180]",
     )
     p.add_argument("--output", "-o", metavar="OUT.csv", help="write the CSV here instead of stdout")
     p.add_argument(

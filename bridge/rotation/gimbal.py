@@ -86,11 +86,14 @@ def quat_from_pan_tilt(pan: Array | float, tilt: Array | float) -> Quat | Array:
 
 
 @overload
-def pan_tilt_from_quat(q: QuatIn) -> tuple[float, float]: ...
+def pan_tilt_from_quat(q: QuatIn, *, half_open: bool = True) -> tuple[float, float]: ...
 @overload
-def pan_tilt_from_quat(q: Array) -> Array: ...
-def pan_tilt_from_quat(q: Array | QuatIn) -> tuple[float, float] | Array:
+def pan_tilt_from_quat(q: Array, *, half_open: bool = True) -> Array: ...
+def pan_tilt_from_quat(q: Array | QuatIn, *, half_open: bool = True) -> tuple[float, float] | Array:
     """``(pan, tilt)`` in ``(-pi, pi] x [-pi/2, pi/2]`` (rad) of the forward vector of ``q``.
+
+    ``half_open=False`` keeps ``atan2``'s own result in ``[-pi, pi]`` (``-pi`` when ``d_y`` is ``-0.0`` or a
+    negative rounding residue, e.g. for a key written at pan -180 deg) instead of folding ``-pi`` to ``pi``.
 
     ``q`` need not be unit (the forward vector is computed from the homogeneous quadratic form, so the
     result is that of ``q / |q|``). Roll is ignored. At a pole (see ``POLE_EPS``) the pan comes from the
@@ -117,13 +120,13 @@ def pan_tilt_from_quat(q: Array | QuatIn) -> tuple[float, float] | Array:
             ux = 2.0 * (x * z + w * y)
             uy = 2.0 * (y * z - w * x)
             pan = _atan2(-uy, -ux) if dz > 0.0 else _atan2(uy, ux)
-        if pan == -_PI:
+        if pan == -_PI and half_open:
             pan = _PI
         return (pan, tilt)
-    return _pan_tilt_batch(np.asarray(q, dtype=np.float64))
+    return _pan_tilt_batch(np.asarray(q, dtype=np.float64), half_open)
 
 
-def _pan_tilt_batch(Q: Array) -> Array:
+def _pan_tilt_batch(Q: Array, half_open: bool = True) -> Array:
     if Q.shape[-1:] != (4,):
         raise ValueError(f"expected quaternions of shape (..., 4), got {Q.shape}")
     W, X, Y, Z = Q[..., 0], Q[..., 1], Q[..., 2], Q[..., 3]
@@ -145,7 +148,8 @@ def _pan_tilt_batch(Q: Array) -> Array:
         pan_up = np.arctan2(-UY, -UX)
         pan_down = np.arctan2(UY, UX)
         pan = np.where(pole, np.where(up, pan_up, pan_down), pan)
-    pan = np.where(pan == -_PI, _PI, pan)
+    if half_open:
+        pan = np.where(pan == -_PI, _PI, pan)
     return np.stack((pan, tilt), axis=-1)
 
 

@@ -102,12 +102,12 @@ def test_other_interpolations_pass_through_keyframes(interp: str, capsys: pytest
         assert by_t[t]["tilt_deg"] == pytest.approx(tilt, abs=1e-9)
 
 
-def test_pan_is_atan2_in_half_open_range_by_default(capsys: pytest.CaptureFixture[str]) -> None:
+def test_pan_is_atan2_by_default(capsys: pytest.CaptureFixture[str]) -> None:
     code, out, _ = run(["replay", str(SURVEY), "--dry-run", "--rate", "50"], capsys)
     assert code == 0
     data = rows(out)
     pans = np.array([r["pan_deg"] for r in data])
-    assert pans.min() > -180.0
+    assert pans.min() >= -180.0
     assert pans.max() <= 180.0
     jumps = np.nonzero(np.abs(np.diff(pans)) > 2.0)[0]
     assert len(jumps) == 1  # 150 -> -150 goes through 180 once: the wrap is the only jump
@@ -180,8 +180,8 @@ def test_plot_without_matplotlib_says_how_to_install(
 ) -> None:
     real = importlib.util.find_spec
 
-    def fake_find_spec(name: str, *args: object) -> object:
-        return None if name == "matplotlib" else real(name, *args)
+    def fake_find_spec(name: str, package: str | None = None) -> object:
+        return None if name == "matplotlib" else real(name, package)
 
     monkeypatch.setattr(importlib.util, "find_spec", fake_find_spec)
     png = tmp_path / "p.png"

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -31,7 +32,7 @@ def q_pan_tilt(pan_deg: float, tilt_deg: float) -> list[float]:
     return [float(c) for c in r.as_quat(scalar_first=True)]
 
 
-def write_tour(path: Path, keys: list[tuple[float, dict[str, float] | list[float]]]) -> list[Key]:
+def write_tour(path: Path, keys: Sequence[tuple[float, Mapping[str, float] | list[float]]]) -> list[Key]:
     """Write ``keys`` (t, quaternion list or {pan_deg, tilt_deg}) in the format of ``path``; return (t, q)."""
     out: list[Key] = []
     lines: list[str] = []
@@ -95,7 +96,7 @@ def check(rows: np.ndarray, keys: list[Key], rate: float, pan_atol: float = 1e-9
     pan = np.degrees(np.arctan2(d[:, 1], d[:, 0]))
     tilt = np.degrees(np.arctan2(d[:, 2], np.hypot(d[:, 0], d[:, 1])))
     np.testing.assert_allclose(rows[:, 6], tilt, rtol=0, atol=1e-12)
-    assert np.all((rows[:, 5] > -180.0) & (rows[:, 5] <= 180.0))
+    assert np.all((rows[:, 5] >= -180.0) & (rows[:, 5] <= 180.0))
     off_pole = np.abs(tilt) < 90.0 - 1e-6
     dpan = np.mod(rows[:, 5] - pan + 180.0, 360.0) - 180.0
     assert np.abs(dpan[off_pole]).max(initial=0.0) < pan_atol
@@ -191,6 +192,20 @@ def test_exactly_180_degrees_apart_turns_about_the_positive_axis(
         rows = run_dry(tmp_path / "half.csv", "4", capsys)
         assert rows[:, 5].tolist() == pytest.approx([0.0, 45.0, 90.0, 135.0, 180.0], abs=1e-12)
         assert rows[:, 6].tolist() == [0.0] * 5
+
+
+@pytest.mark.parametrize("pan", [180.0, -180.0])
+def test_a_key_at_pan_plus_or_minus_180(
+    tmp_path: Path, pan: float, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # cos(pi/2) rounds to 6e-17, so the key's sign decides the way, and its pan comes out as written
+    keys = write_tour(
+        tmp_path / "edge.csv",
+        [(0.0, {"pan_deg": 0.0, "tilt_deg": 0.0}), (1.0, {"pan_deg": pan, "tilt_deg": 0.0})],
+    )
+    rows = run_dry(tmp_path / "edge.csv", "4", capsys)
+    assert rows[:, 5].tolist() == pytest.approx([0.0, pan / 4, pan / 2, 3 * pan / 4, pan], abs=1e-12)
+    check(rows, keys, 4.0)
 
 
 def test_a_long_fast_tour(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

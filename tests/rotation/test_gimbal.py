@@ -137,6 +137,14 @@ def test_pan_range_is_minus_pi_exclusive_to_pi_inclusive() -> None:
     assert pan_tilt_from_quat(np.array([0.0, 0.0, 0.0, 1.0]))[0] == PI
 
 
+def test_half_open_false_keeps_atan2s_minus_pi() -> None:
+    q = quat_from_pan_tilt(-PI, 0.3)
+    assert pan_tilt_from_quat(q, half_open=False)[0] == -PI
+    assert pan_tilt_from_quat(np.array([q, q]), half_open=False)[:, 0].tolist() == [-PI, -PI]
+    assert pan_tilt_from_quat(quat_from_pan_tilt(PI, 0.3), half_open=False)[0] == PI
+    assert pan_tilt_from_quat(q, half_open=False)[1] == pan_tilt_from_quat(q)[1]
+
+
 def test_non_unit_and_negated_quaternions_give_the_same_angles() -> None:
     q = quat_from_pan_tilt(-2.2, 0.9)
     p, t = pan_tilt_from_quat(q)
