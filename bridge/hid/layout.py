@@ -7,11 +7,18 @@ offset in the report as read from hidraw (INCLUDING the report ID byte when the 
 size, signedness and logical range. It also finds the Resolution Multiplier feature (Generic Desktop
 0x48) and the wheels it applies to, and applies the quirks for the device's VID:PID.
 
-Buttons: Button-page usage ``n`` is button ``n`` (bit ``n - 1`` of :attr:`PointerEvent.buttons`).
-1-bit data controls on a vendor page (0xFF00..0xFFFF) inside the mouse collection are buttons too (the
-SlimBlade's top buttons); they take the numbers after the highest Button-page usage, in usage order,
-unless a quirk maps them. When a variable item has more controls than usages, the extra controls repeat
-the last usage (HID 1.11 6.2.2.8, what Linux and hid-tools do): they decode into that button, OR-ed.
+Pointer reports: every input report with controls in the chosen application collections, plus any
+report whose controls sit in a Mouse collection nested in another application (Microsoft receivers put
+the tilt wheel's AC Pan in a Consumer Control application's Mouse logical collection; Linux feeds it to
+the same mouse).
+
+Buttons: Button-page usage ``n`` is button ``n`` (bit ``n - 1`` of :attr:`PointerEvent.buttons`). Only
+Button-page usages are buttons. Controls on a vendor page (0xFF00..0xFFFF) are NOT buttons (Linux
+hid-input ignores them too) unless a quirk maps them to Button-page numbers, as Linux hid-kensington
+does for the SlimBlade's top buttons; they are listed as ignored controls. When a variable item has
+more controls than usages, the extra controls repeat the last usage (HID 1.11 6.2.2.8, what Linux and
+hid-tools do): they decode into that button, OR-ed. A report only says something about the buttons it
+carries: :attr:`ReportLayout.button_mask` (a device may send buttons and motion in different reports).
 
 Each report is also compiled into a small integer plan used by :mod:`bridge.hid.decode` and
 :mod:`bridge.hid.encode`: the report is read as one little-endian integer, each axis is
@@ -175,6 +182,7 @@ class ReportLayout:
     axes: tuple[AxisPlan | None, AxisPlan | None, AxisPlan | None, AxisPlan | None]  # x, y, wheel, hwheel
     buttons: ButtonPlan
     plan: DecodePlan  # the same, flattened for decode()
+    button_mask: int = 0  # bit n-1 set for every button n this report carries
 
     def axis(self, role: str) -> LayoutField | None:
         for f in self.fields:
@@ -318,10 +326,6 @@ def _button_plan(
     return ButtonPlan(tuple(runs), tuple(any_of), tuple(arrays))
 
 
-def _is_vendor_page(usage: int) -> bool:
-    return usage >> 16 >= 0xFF00
-
-
 def _multiplier_collection(rd: ReportDescriptor, collection: int | None) -> int | None:
     """The nearest enclosing Logical collection, or the top-level one (Linux ``hid_apply_multiplier``)."""
     idx = collection
@@ -331,6 +335,22 @@ def _multiplier_collection(rd: ReportDescriptor, collection: int | None) -> int 
             return idx
         idx = c.parent
     return None
+
+
+def _nested_mouse_collections(rd: ReportDescriptor, apps: tuple[int, ...]) -> frozenset[int]:
+    """Collections inside a Mouse collection that is nested in an application not in ``apps``."""
+    out: set[int] = set()
+    for c in rd.collections:
+        app = rd.application_of(c.index)
+        if app in apps:
+            continue
+        idx: int | None = c.index
+        while idx is not None:
+            if rd.collections[idx].usage == MOUSE_USAGE and rd.collections[idx].parent is not None:
+                out.add(c.index)
+                break
+            idx = rd.collections[idx].parent
+    return frozenset(out)
 
 
 def _choose_applications(rd: ReportDescriptor) -> tuple[int, ...]:
@@ -371,35 +391,19 @@ def build_pointer_layout(
     """
     apps = _choose_applications(rd)
     id_byte = 8 if rd.numbered else 0
-    pointer_fields = [f for f in rd.fields if f.kind is ReportKind.INPUT and f.application in apps]
+    mouse_collections = _nested_mouse_collections(rd, apps)
+    pointer_fields = [
+        f
+        for f in rd.fields
+        if f.kind is ReportKind.INPUT and (f.application in apps or f.collection in mouse_collections)
+    ]
     report_ids: list[int | None] = []
     for f in pointer_fields:
         if f.report_id not in report_ids:
             report_ids.append(f.report_id)
 
-    # Highest Button-page usage of the collection: vendor buttons are numbered after it.
-    highest = 0
-    vendor_usages: set[int] = set()
-    for f in pointer_fields:
-        if f.is_constant:
-            continue
-        if f.is_variable:
-            for i in range(f.count):
-                u = f.control_usage(i)
-                if u >> 16 == BUTTON_PAGE:
-                    highest = max(highest, u & 0xFFFF)
-                elif _is_vendor_page(u) and f.size == 1:
-                    vendor_usages.add(u)
-        else:
-            for _first, last in f.usages:
-                if last >> 16 == BUTTON_PAGE:
-                    highest = max(highest, last & 0xFFFF)
+    # Vendor-page controls are buttons only when a quirk maps them (Linux hid-input ignores them).
     vendor_map: dict[int, int] = dict(vendor_buttons or {})
-    next_button = max([highest, *vendor_map.values()]) + 1
-    for u in sorted(vendor_usages):
-        if u not in vendor_map:
-            vendor_map[u] = next_button
-            next_button += 1
 
     reports: dict[int | None, ReportLayout] = {}
     for rid in report_ids:
@@ -482,6 +486,14 @@ def build_pointer_layout(
         axes = tuple(_axis_plan(by_role[a]) if a in by_role else None for a in AXES)
         length = rd.report_length(ReportKind.INPUT, rid)
         button_plan = _button_plan(fields, arrays)
+        mask = 0
+        for lf in fields:
+            if lf.role == "button" and lf.button:
+                mask |= 1 << (lf.button - 1)
+        for _shift, _mask, _lmin, _lmax, runs in arrays:
+            for first, last in runs:
+                for number in range(max(first & 0xFFFF, 1), (last & 0xFFFF) + 1):
+                    mask |= 1 << (number - 1)
         reports[rid] = ReportLayout(
             report_id=rid,
             length=length,
@@ -491,6 +503,7 @@ def build_pointer_layout(
             axes=(axes[0], axes[1], axes[2], axes[3]),
             buttons=button_plan,
             plan=_decode_plan(rid, length, axes, button_plan),
+            button_mask=mask,
         )
 
     other = {
@@ -502,7 +515,9 @@ def build_pointer_layout(
     multipliers: list[ResolutionMultiplier] = []
     wheel_mult = {"wheel": 1, "hwheel": 1}
     for f in rd.fields:
-        if f.kind is not ReportKind.FEATURE or f.application not in apps or not f.is_variable:
+        if f.kind is not ReportKind.FEATURE or not f.is_variable:
+            continue
+        if f.application not in apps and f.collection not in mouse_collections:
             continue
         for i in range(f.count):
             if f.control_usage(i) != RESOLUTION_MULTIPLIER:
@@ -578,6 +593,9 @@ def parse_pointer_layout(
 ) -> PointerLayout:
     """Parse ``descriptor`` and build its pointer layout, applying the quirks known for ``vid:pid``.
 
+    Without ``vid``/``pid`` (a descriptor file), the quirks whose device descriptor is byte-for-byte
+    ``descriptor`` apply (see :func:`bridge.hid.quirks.quirks_for`).
+
     Raises :class:`bridge.hid.descriptor.DescriptorError` (or its subclass
     :class:`NoPointerCollectionError`) with a one-line message on a bad or non-pointer descriptor.
     """
@@ -588,12 +606,11 @@ def parse_pointer_layout(
     padding_buttons = 0
     drop: tuple[str, ...] = ()
     names: list[str] = []
-    if vid is not None and pid is not None:
-        for q in quirks_for(vid, pid):
-            names.append(q.name)
-            vendor.update(q.vendor_buttons)
-            padding_buttons = max(padding_buttons, q.padding_buttons)
-            drop += q.drop_axes
+    for q in quirks_for(vid, pid, descriptor):
+        names.append(q.name)
+        vendor.update(q.vendor_buttons)
+        padding_buttons = max(padding_buttons, q.padding_buttons)
+        drop += q.drop_axes
     return build_pointer_layout(
         rd, vendor_buttons=vendor, padding_buttons=padding_buttons, drop_axes=drop, quirk_names=tuple(names)
     )

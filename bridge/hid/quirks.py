@@ -2,10 +2,16 @@
 
 Each entry says what to change in the pointer layout (see :func:`bridge.hid.layout.parse_pointer_layout`)
 or how to treat an interface; the sources are in ``docs/hid-decoding.md`` and the shared HID reference.
+
+A quirk applies to a device by VID:PID. A descriptor FILE does not say which device it came from, so
+a quirk that records the device's exact descriptor (``descriptor_sha256``) also applies, without a
+VID:PID, to a descriptor that is byte-for-byte that one (hid-remapper's quirks match VID:PID and the
+descriptor bytes the same way).
 """
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -35,16 +41,25 @@ class Quirk:
     padding_buttons: int = 0
     drop_axes: tuple[str, ...] = ()
     skip_report_ids: tuple[int, ...] = ()
+    descriptor_sha256: str = ""  # the device's own descriptor, to recognise a descriptor file
 
 
-def _elecom(pid: int, model: str, buttons: int) -> Quirk:
+# SHA-256 of descriptors in tests/data/hid-descriptors (sources there): hid-remapper quirks.cc's
+# kensington_slimblade_descriptor[] and elecom_huge_descriptor[].
+_SLIMBLADE_SHA256 = "51928002606a2ae3ae6f14b2580d264de1dec98c9a4e954d37c5f5d126a19c76"
+_ELECOM_HUGE_SHA256 = "f52142f9b9a8fcad5688f14aaa1f45c07bd4391ef5dd3e24d15808994ad8801c"
+
+
+def _elecom(pid: int, model: str, buttons: int, sha256: str = "") -> Quirk:
     return Quirk(
         _ELECOM,
         pid,
         "elecom-padding-buttons",
-        f"ELECOM {model}: the descriptor declares 5 buttons and calls the next bits padding, but they carry "
-        f"buttons 6..{buttons} (Linux hid-elecom mouse_button_fixup)",
+        f"ELECOM {model}: the descriptor declares fewer buttons and calls the next bits padding, but they "
+        f"carry buttons up to {buttons} (Linux hid-elecom mouse_button_fixup; a no-op on the descriptor "
+        "Linux has already fixed)",
         padding_buttons=buttons,
+        descriptor_sha256=sha256,
     )
 
 
@@ -70,13 +85,18 @@ QUIRKS: tuple[Quirk, ...] = (
         "Kensington SlimBlade: the top buttons are vendor usages 0xff000001/0xff000002; Linux "
         "hid-kensington maps them to BTN_MIDDLE (button 3) and BTN_SIDE (button 4)",
         vendor_buttons={0xFF000001: 3, 0xFF000002: 4},
+        descriptor_sha256=_SLIMBLADE_SHA256,
     ),
-    _elecom(0x00FB, "EX-G wired", 6),
-    _elecom(0x00FC, "EX-G wireless", 6),
-    _elecom(0x00FE, "DEFT wired", 8),
-    _elecom(0x00FF, "DEFT wireless", 8),
-    _elecom(0x010C, "HUGE wired", 8),
-    _elecom(0x010D, "HUGE wireless", 8),
+    # PIDs and button counts: torvalds/linux drivers/hid/hid-elecom.c elecom_report_fixup().
+    _elecom(0x00E6, "M-XGL20DLBK", 8),
+    _elecom(0x00FB, "EX-G M-XT3URBK wired", 6),
+    _elecom(0x00FC, "EX-G M-XT3DRBK wireless", 6),
+    _elecom(0x00FD, "EX-G M-XT4DRBK wireless", 6),
+    _elecom(0x00FE, "DEFT M-DT1URBK wired", 8),
+    _elecom(0x00FF, "DEFT M-DT1DRBK wireless", 8),
+    _elecom(0x010C, "HUGE M-HT1URBK wired", 8, _ELECOM_HUGE_SHA256),
+    _elecom(0x010D, "HUGE M-HT1DRBK wireless", 8),
+    _elecom(0x011C, "HUGE M-HT1DRBK wireless (011c)", 8),
     Quirk(
         _ELECOM,
         0x0061,
@@ -96,9 +116,18 @@ for _q in QUIRKS:
     _BY_ID[(_q.vid, _q.pid)] = (*_BY_ID.get((_q.vid, _q.pid), ()), _q)
 
 
-def quirks_for(vid: int, pid: int) -> tuple[Quirk, ...]:
-    """The quirks for ``vid:pid`` (empty for a well-behaved device)."""
-    return _BY_ID.get((vid, pid), ())
+def quirks_for(vid: int | None, pid: int | None, descriptor: bytes | None = None) -> tuple[Quirk, ...]:
+    """The quirks for ``vid:pid`` (empty for a well-behaved device).
+
+    Without ``vid``/``pid``: the quirks recorded for exactly ``descriptor`` (the first device's, when
+    several models share one descriptor).
+    """
+    if vid is not None and pid is not None:
+        return _BY_ID.get((vid, pid), ())
+    if descriptor is None:
+        return ()
+    digest = hashlib.sha256(descriptor).hexdigest()
+    return tuple(q for q in QUIRKS if q.descriptor_sha256 == digest)
 
 
 def is_vendor_interface(usage_page: int) -> bool:

@@ -28,37 +28,69 @@ FILES = sorted(DATA.glob("*.txt"))
 NAMES = [p.stem for p in FILES]
 
 # What Linux does with the SlimBlade's vendor buttons (hid-kensington.c): 0xff000001 -> BTN_MIDDLE (3),
-# 0xff000002 -> BTN_SIDE (4). Written here independently of bridge.hid.quirks.
-ORACLE_VENDOR_BUTTONS = {0xFF000001: 3, 0xFF000002: 4}
+# 0xff000002 -> BTN_SIDE (4). Written here independently of bridge.hid.quirks; applied only to that file
+# (any other vendor-page control is not a button, as in Linux hid-input).
+ORACLE_VENDOR_BUTTONS = {"kensington_slimblade_047d_2041": {0xFF000001: 3, 0xFF000002: 4}}
 AXIS_USAGES = {0x010030: "dx", 0x010031: "dy", 0x010038: "wheel", 0x0C0238: "hwheel"}
 
 
-def test_the_shared_data_holds_the_expected_descriptors() -> None:
-    assert NAMES == [
+def test_the_data_folder_holds_at_least_the_known_descriptors() -> None:
+    # Any further descriptor dropped into the folder is tested too (every test below loops over it).
+    assert set(NAMES) >= {
+        "elecom_huge_kernel_fixed_056e_010c",
+        "elecom_huge_m_ht1urbk_056e_010c",
         "hidtools_test_twowheelmouse_resmult",
         "kensington_expert_mouse_pro_047d_1002",
         "kensington_slimblade_047d_2041",
         "logitech_c077_m105_bootlike",
+        "logitech_dj_mse_bluetooth_4bit_hwheel",
+        "logitech_dj_mse_high_res_ls_1_3_vendor_data",
         "logitech_dj_paired_mouse_mse_plus_hidpp",
         "logitech_nano_receiver_c534_mouse",
+        "microsoft_2_4ghz_transceiver_v9_045e_07a5",
         "qmk_extended_hires_16bit",
         "qmk_ploopy_default_8bit",
-    ]
+        "xiaomi_mi_dongle_wireless_mouse_2717_003b",
+    }
+
+
+def _kernel_elecom_fixup(data: bytes) -> bytes:
+    """Linux hid-elecom.c mouse_button_fixup(rdesc, 12, 30, 14, 20, 8), re-implemented for the oracle."""
+    rdesc = bytearray(data)
+    if rdesc[12] == 0x95 and rdesc[14] == 0x75 and rdesc[15] == 0x01 and rdesc[20] == 0x29 and rdesc[30] == 0x75:
+        rdesc[13] = rdesc[21] = 8
+        rdesc[31] = 0
+    return bytes(rdesc)
+
+
+# Descriptor files our quirks recognise by their bytes, and how the oracle sees those devices.
+ORACLE_FIXUPS = {"elecom_huge_m_ht1urbk_056e_010c": _kernel_elecom_fixup}
 
 
 def _load(path: Path) -> tuple[PointerLayout, hidtools.hid.ReportDescriptor]:
     data = read_descriptor_file(path)
-    return parse_pointer_layout(data), hidtools.hid.ReportDescriptor.from_bytes(list(data))
+    theirs = ORACLE_FIXUPS.get(path.stem, lambda d: d)(data)
+    rd = hidtools.hid.ReportDescriptor.from_bytes(list(theirs))
+    rd.bridge_vendor_buttons = ORACLE_VENDOR_BUTTONS.get(path.stem, {})  # type: ignore[attr-defined]
+    return parse_pointer_layout(data), rd
 
 
 def oracle(rd: hidtools.hid.ReportDescriptor, report: bytes, numbered: bool) -> PointerEvent:
     """What hid-tools reads from ``report``: axes by usage, buttons by Button-page usage (OR-ed)."""
     rid = report[0] if numbered else -1
     rep = rd.input_reports[rid]
+    vendor_buttons = rd.bridge_vendor_buttons  # type: ignore[attr-defined]
     values = {"dx": 0, "dy": 0, "wheel": 0, "hwheel": 0}
     buttons = 0
     for f in rep.fields:
-        if f.is_const:
+        if f.is_const or f.size == 0:
+            continue
+        if not f.type & 0x02:  # array: each value names a usage; only Button-page usages are buttons
+            for v in f.get_values(list(report)):
+                if f.logical_min <= v <= f.logical_max and v - f.logical_min < len(f.usages):
+                    u = f.usages[v - f.logical_min]
+                    if u >> 16 == 0x09 and u & 0xFFFF:
+                        buttons |= 1 << ((u & 0xFFFF) - 1)
             continue
         assert f.count == 1  # hid-tools splits variable items into one field per usage
         (value,) = f.get_values(list(report))
@@ -67,8 +99,8 @@ def oracle(rd: hidtools.hid.ReportDescriptor, report: bytes, numbered: bool) -> 
             values[AXIS_USAGES[f.usage]] = value
         elif f.usage >> 16 == 0x09 and value:
             buttons |= 1 << ((f.usage & 0xFFFF) - 1)
-        elif f.usage in ORACLE_VENDOR_BUTTONS and value:
-            buttons |= 1 << (ORACLE_VENDOR_BUTTONS[f.usage] - 1)
+        elif f.usage in vendor_buttons and value:
+            buttons |= 1 << (vendor_buttons[f.usage] - 1)
     return PointerEvent(None if rid == -1 else rid, buttons=buttons, **values)
 
 
@@ -78,14 +110,15 @@ def test_layout_offsets_match_hidtools_fields(path: Path) -> None:
     for rid, rl in layout.reports.items():
         rep = rd.input_reports[-1 if rid is None else rid]
         assert rl.length == rep.size
+        vendor = rd.bridge_vendor_buttons  # type: ignore[attr-defined]
         theirs = sorted(
             (f.start, f.size, f.usage, f.logical_min < 0 and f.size > 1)
             for f in rep.fields
-            if not f.is_const and (f.usage in AXIS_USAGES or f.usage >> 16 in (0x09, 0xFF00))
+            if not f.is_const and f.type & 0x02 and (f.usage in AXIS_USAGES or f.usage >> 16 == 0x09 or f.usage in vendor)
         )
-        ours = sorted((f.bit_offset, f.size, f.usage, f.signed) for f in rl.fields)
+        ours = sorted((f.bit_offset, f.size, f.usage, f.signed) for f in rl.fields if not f.array)
         assert ours == theirs
-        assert sorted(rl.padding) == sorted((f.start, f.size) for f in rep.fields if f.is_const)
+        assert sorted(rl.padding) == sorted((f.start, f.size) for f in rep.fields if f.is_const and f.size)
 
 
 @pytest.mark.parametrize("path", FILES, ids=NAMES)
@@ -109,7 +142,7 @@ def test_encoded_events_read_back_by_hidtools_and_decode(path: Path, data: st.Da
     for role, name in (("x", "dx"), ("y", "dy"), ("wheel", "wheel"), ("hwheel", "hwheel")):
         f = rl.axis(role)
         values[name] = data.draw(st.integers(f.logical_min, f.logical_max)) if f else 0
-    numbers = data.draw(st.sets(st.sampled_from(rl.button_numbers)))
+    numbers = data.draw(st.sets(st.sampled_from(rl.button_numbers))) if rl.button_numbers else set()
     buttons = sum(1 << (n - 1) for n in numbers)
     event = PointerEvent(rl.report_id, buttons=buttons, **values)
     report = encode(layout, event)

@@ -96,7 +96,8 @@ def test_pointer_application_is_the_fallback() -> None:
     assert decode(layout, h("01 ff")) == PointerEvent(None, 1, -1, 0, 0, 0)
 
 
-def test_vendor_buttons_are_numbered_after_the_button_page() -> None:
+def test_vendor_page_controls_are_not_buttons_without_a_quirk() -> None:
+    # Only Button-page usages are buttons (the decode contract; Linux hid-input ignores 0xff00 too).
     desc = h(
         "05 01 09 02 a1 01 05 09 19 01 29 05 15 00 25 01 95 05 75 01 81 02"
         " 06 00 ff 09 07 09 05 95 02 81 02 95 01 81 03"  # vendor usages 7 then 5, then 1 padding bit
@@ -104,12 +105,12 @@ def test_vendor_buttons_are_numbered_after_the_button_page() -> None:
     )
     layout = parse_pointer_layout(desc)
     rl = layout.reports[None]
-    assert [(f.usage, f.bit_offset, f.button) for f in rl.fields if f.role == "button"][5:] == [
-        (0xFF000007, 5, 7),  # usage order decides the numbers: 0xff000005 -> 6, 0xff000007 -> 7
-        (0xFF000005, 6, 6),
-    ]
-    assert decode(layout, h("20 00 00")) == PointerEvent(None, 0, 0, 0, 0, 1 << 6)
-    assert encode(layout, PointerEvent(None, 0, 0, 0, 0, 1 << 5)) == h("40 00 00")
+    assert rl.button_numbers == (1, 2, 3, 4, 5)
+    assert rl.button_mask == 0b11111
+    assert rl.ignored == ((0xFF000007, 5, 1), (0xFF000005, 6, 1))
+    assert decode(layout, h("60 00 00")) == PointerEvent(None, 0, 0, 0, 0, 0)
+    assert decode(layout, h("01 00 00")) == PointerEvent(None, 0, 0, 0, 0, 1)
+    assert encode(layout, PointerEvent(None, 0, 0, 0, 0, 1 << 5)) == h("00 00 00")
 
 
 def test_slimblade_quirk_maps_vendor_buttons_like_linux() -> None:
@@ -120,7 +121,13 @@ def test_slimblade_quirk_maps_vendor_buttons_like_linux() -> None:
         (f.usage, f.bit_offset, f.button) for f in layout.reports[None].fields if f.usage >> 16 == 0xFF00
     ]
     assert vendor == [(0xFF000001, 32, 3), (0xFF000002, 33, 4)]
-    assert parse_pointer_layout(desc).quirks == ()
+    # a descriptor file without VID:PID: recognised by its exact bytes, as hid-remapper's quirks do
+    assert parse_pointer_layout(desc).quirks == ("kensington-slimblade-vendor-buttons",)
+    assert decode(parse_pointer_layout(desc), h("00 00 00 00 03")).buttons == 0b1100
+    unknown = parse_pointer_layout(desc + h("00"))  # same layout, other bytes (a trailing 0x00 item)
+    assert unknown.quirks == ()
+    assert decode(unknown, h("00 00 00 00 03")).buttons == 0
+    assert parse_pointer_layout(desc, vid=0x046D, pid=0xC077).quirks == ()
 
 
 def test_elecom_quirk_turns_padding_into_buttons() -> None:

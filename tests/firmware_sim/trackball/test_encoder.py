@@ -27,7 +27,7 @@ DESCRIPTORS = sorted(DATA.glob("*.txt"))
 
 
 def test_the_shared_descriptors_are_there() -> None:
-    assert len(DESCRIPTORS) == 8
+    assert len(DESCRIPTORS) >= 8  # further descriptors dropped into the folder are tested too
 
 
 @pytest.mark.parametrize("path", DESCRIPTORS, ids=lambda p: p.stem)
