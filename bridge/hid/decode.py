@@ -53,7 +53,7 @@ class UnknownReportError(ReportError):
 
 
 class ReportLengthError(ReportError):
-    """The report's length differs from what the descriptor says for its report ID."""
+    """The report is shorter than the descriptor says for its report ID."""
 
 
 class NotPointerReportError(ReportError):
@@ -97,12 +97,16 @@ def find_report(layout: PointerLayout, report: bytes) -> ReportLayout:
                 f"unknown report ID 0x{rid:02x} (the descriptor describes input report IDs "
                 f"{', '.join(f'0x{r:02x}' for r in sorted(_all_ids(layout)))})"
             )
-        if n != rl.length:
-            raise ReportLengthError(f"report ID 0x{rid:02x} is {rl.length} bytes, got {n}")
+        if n < rl.length:
+            raise ReportLengthError(f"report ID 0x{rid:02x} is {rl.length} bytes, got only {n}")
         return rl
     rl = layout.reports[None]
-    if n != rl.length:
-        raise ReportLengthError(f"report is {rl.length} bytes, got {n}")
+    if n < rl.length:
+        raise ReportLengthError(
+            f"report is {rl.length} bytes, got only {n}"
+            if n
+            else f"empty report (the report is {rl.length} bytes)"
+        )
     return rl
 
 
@@ -131,15 +135,29 @@ def _extra_buttons(v: int, bp: ButtonPlan) -> int:
     return buttons
 
 
-def decode(layout: PointerLayout, report: bytes) -> PointerEvent:
+def decode(layout: PointerLayout, report: bytes, *, pad_short: bool = False) -> PointerEvent:
     """Decode one input report (bytes as read from hidraw, report ID first when the device has IDs).
+
+    Lengths follow the Linux HID core (``hid_report_raw_event``): bytes beyond the length the
+    descriptor gives the report are ignored (hidraw passes on whatever the device sent, and some
+    devices pad their reports); a SHORTER report is a :class:`ReportLengthError`, unless ``pad_short``,
+    which zero-fills the missing bytes as the kernel does before decoding (the live source uses it).
 
     Raises :class:`UnknownReportError`, :class:`ReportLengthError` or :class:`NotPointerReportError`.
     """
     plan = layout.plans.get(report[0] if layout.numbered and report else None)
-    if plan is None or len(report) != plan[1]:
+    if plan is None:
         find_report(layout, report)  # raises the precise error
         raise AssertionError("unreachable")  # pragma: no cover
+    n = len(report)
+    if n != plan[1]:
+        if n > plan[1]:
+            report = report[: plan[1]]
+        elif pad_short and n:
+            report = bytes(report) + bytes(plan[1] - n)
+        else:
+            find_report(layout, report)  # raises the precise error
+            raise AssertionError("unreachable")  # pragma: no cover
     v = int.from_bytes(report, "little")
     xs, xm, xg, ys, ym, yg, ws, wm, wg, hs, hm, hg = plan[2]
     bs, bm, bo = plan[3]

@@ -221,16 +221,18 @@ class _Accumulator:
         self.events: list[PointerEvent] = []
         self.event_times: list[float] = []
 
-    def add(self, ev: PointerEvent, t: float) -> None:
+    def add(self, ev: PointerEvent, t: float, button_mask: int = -1) -> None:
+        """Add one event; only the buttons in ``button_mask`` (those its report carries) change."""
         self.dx += ev.dx
         self.dy += ev.dy
         self.wheel += ev.wheel
         self.hwheel += ev.hwheel
-        changed = ev.buttons ^ self.buttons
+        new = (self.buttons & ~button_mask) | (ev.buttons & button_mask)
+        changed = new ^ self.buttons
         if changed:
-            self.pressed |= changed & ev.buttons
+            self.pressed |= changed & new
             self.released |= changed & self.buttons
-            self.buttons = ev.buttons
+            self.buttons = new
         self.reports += 1
         if self.t_first is None:
             self.t_first = t
@@ -257,6 +259,7 @@ class HidrawSource:
         exists: Callable[[bytes], bool] | None = None,
         layout_for: Callable[[bytes, DeviceInfo], PointerLayout] | None = None,
         keep_raw: bool = False,
+        stream_reads: bool | None = None,
     ) -> None:
         self.selector = selector
         self._backend = backend if backend is not None else default_backend()
@@ -266,6 +269,11 @@ class HidrawSource:
         self._exists = exists if exists is not None else _default_exists
         self._layout_for = layout_for if layout_for is not None else _parse_layout
         self._keep_raw = keep_raw
+        # Real hidraw returns one report per read. umockdev's scripted node is a byte stream (reports
+        # queued before a read come back concatenated): split reads only there, never on a real device,
+        # whose longer-than-described reports must not be mistaken for two.
+        self._stream_reads = stream_reads if stream_reads is not None else "UMOCKDEV_DIR" in os.environ
+        self._warned_length: set[bytes] = set()
         self._dev: HidDevice | None = None
         self._info: DeviceInfo | None = None
         self._layout: PointerLayout | None = None
@@ -470,11 +478,12 @@ class HidrawSource:
         layout = self._layout
         if layout is None:
             return
-        for chunk in split_reports(layout, rep.data):
+        chunks = split_reports(layout, rep.data) if self._stream_reads else [rep.data]
+        for chunk in chunks:
             if self._keep_raw:
                 raw.append(TimedReport(rep.t, chunk))
             try:
-                ev = decode(layout, chunk)
+                ev = decode(layout, chunk, pad_short=True)
             except NotPointerReportError:
                 acc.ignored += 1
                 continue
@@ -482,11 +491,21 @@ class HidrawSource:
                 acc.ignored += 1
                 log.debug("undecodable report %s: %s", chunk.hex(), exc)
                 continue
-            acc.add(ev, rep.t)
+            rl = layout.reports[ev.report_id]
+            if len(chunk) != rl.length and chunk[:1] not in self._warned_length:
+                self._warned_length.add(chunk[:1])
+                log.warning(
+                    "%s sends %d-byte reports where its descriptor says %d; decoding the described bytes "
+                    "(short reports zero-filled, as Linux does)",
+                    self._info.describe() if self._info else "device",
+                    len(chunk),
+                    rl.length,
+                )
+            acc.add(ev, rep.t, rl.button_mask)
 
 
 def split_reports(layout: PointerLayout, data: bytes) -> list[bytes]:
-    """Split one read into reports by the descriptor's report lengths.
+    """Split one read into reports by the descriptor's report lengths (umockdev only).
 
     Real hidraw returns exactly one report per read. umockdev's scripted device is a byte stream:
     reports that arrive before the reader reads come back concatenated. A read whose length is that

@@ -74,8 +74,8 @@ def test_decode_with_quirks(capsys: pytest.CaptureFixture[str]) -> None:
             ["02 00 00 00 00 00 00 00", "03 00"],
             "report 2 (03 00): unknown report ID 0x03 (the descriptor describes input report IDs 0x02)",
         ),
-        (C534, ["02 00 00"], "report 1 (02 00 00): report ID 0x02 is 8 bytes, got 3"),
-        (PLOOPY, ["00 00 00 00"], "report 1 (00 00 00 00): report is 5 bytes, got 4"),
+        (C534, ["02 00 00"], "report 1 (02 00 00): report ID 0x02 is 8 bytes, got only 3"),
+        (PLOOPY, ["00 00 00 00"], "report 1 (00 00 00 00): report is 5 bytes, got only 4"),
         (
             DJ,
             ["10 00 00 00 00 00 00"],
@@ -247,4 +247,4 @@ def test_console_command_end_to_end(tmp_path: Path) -> None:
     )
     assert proc.returncode == 2
     assert proc.stdout == ""
-    assert proc.stderr == "bridge: error: report 1 (02 00): report ID 0x02 is 8 bytes, got 2\n"
+    assert proc.stderr == "bridge: error: report 1 (02 00): report ID 0x02 is 8 bytes, got only 2\n"

@@ -57,7 +57,13 @@ def test_the_data_folder_holds_at_least_the_known_descriptors() -> None:
 def _kernel_elecom_fixup(data: bytes) -> bytes:
     """Linux hid-elecom.c mouse_button_fixup(rdesc, 12, 30, 14, 20, 8), re-implemented for the oracle."""
     rdesc = bytearray(data)
-    if rdesc[12] == 0x95 and rdesc[14] == 0x75 and rdesc[15] == 0x01 and rdesc[20] == 0x29 and rdesc[30] == 0x75:
+    if (
+        rdesc[12] == 0x95
+        and rdesc[14] == 0x75
+        and rdesc[15] == 0x01
+        and rdesc[20] == 0x29
+        and rdesc[30] == 0x75
+    ):
         rdesc[13] = rdesc[21] = 8
         rdesc[31] = 0
     return bytes(rdesc)
@@ -86,9 +92,11 @@ def oracle(rd: hidtools.hid.ReportDescriptor, report: bytes, numbered: bool) -> 
         if f.is_const or f.size == 0:
             continue
         if not f.type & 0x02:  # array: each value names a usage; only Button-page usages are buttons
+            usages = f.usages or []
             for v in f.get_values(list(report)):
-                if f.logical_min <= v <= f.logical_max and v - f.logical_min < len(f.usages):
-                    u = f.usages[v - f.logical_min]
+                assert isinstance(v, int)
+                if f.logical_min <= v <= f.logical_max and v - f.logical_min < len(usages):
+                    u = usages[v - f.logical_min]
                     if u >> 16 == 0x09 and u & 0xFFFF:
                         buttons |= 1 << ((u & 0xFFFF) - 1)
             continue
@@ -114,7 +122,9 @@ def test_layout_offsets_match_hidtools_fields(path: Path) -> None:
         theirs = sorted(
             (f.start, f.size, f.usage, f.logical_min < 0 and f.size > 1)
             for f in rep.fields
-            if not f.is_const and f.type & 0x02 and (f.usage in AXIS_USAGES or f.usage >> 16 == 0x09 or f.usage in vendor)
+            if not f.is_const
+            and f.type & 0x02
+            and (f.usage in AXIS_USAGES or f.usage >> 16 == 0x09 or f.usage in vendor)
         )
         ours = sorted((f.bit_offset, f.size, f.usage, f.signed) for f in rl.fields if not f.array)
         assert ours == theirs
@@ -208,20 +218,28 @@ def test_report_id_device_with_vendor_reports() -> None:
     assert not layout.is_pointer_report(b"")
 
 
-def test_wrong_length_and_empty_reports_are_precise_errors() -> None:
+def test_short_reports_are_errors_and_longer_ones_decode_their_described_bytes() -> None:
     c534, _ = _load(DATA / "logitech_nano_receiver_c534_mouse.txt")
     with pytest.raises(ReportLengthError) as exc:
         decode(c534, bytes.fromhex("02 00 00 00 00 00 00"))
-    assert str(exc.value) == "report ID 0x02 is 8 bytes, got 7"
+    assert str(exc.value) == "report ID 0x02 is 8 bytes, got only 7"
     with pytest.raises(UnknownReportError) as exc2:
         decode(c534, b"")
     assert str(exc2.value) == "empty report (expected a report ID byte first)"
+    # Linux hid-core zero-fills a short report before decoding; the live source does the same
+    assert decode(c534, bytes.fromhex("02 01 00 fd 0f"), pad_short=True) == PointerEvent(2, -3, 0, 0, 0, 1)
+    # hidraw passes on a longer report as the device sent it; the bytes beyond the layout are ignored
+    assert decode(c534, bytes.fromhex("02 01 00 fd 0f 00 00 00 ff ff")) == PointerEvent(2, -3, 0, 0, 0, 1)
     ploopy, _ = _load(DATA / "qmk_ploopy_default_8bit.txt")
+    assert decode(ploopy, bytes.fromhex("01 02 03 04 05 ff")) == PointerEvent(None, 2, 3, 4, 5, 1)
     with pytest.raises(ReportLengthError) as exc3:
-        decode(ploopy, bytes(6))
-    assert str(exc3.value) == "report is 5 bytes, got 6"
-    with pytest.raises(ReportLengthError):
+        decode(ploopy, bytes(4))
+    assert str(exc3.value) == "report is 5 bytes, got only 4"
+    with pytest.raises(ReportLengthError) as exc4:
         decode(ploopy, b"")
+    assert str(exc4.value) == "empty report (the report is 5 bytes)"
+    with pytest.raises(ReportLengthError):
+        decode(ploopy, b"", pad_short=True)
 
 
 def test_encode_clamps_to_the_logical_range_and_drops_missing_buttons() -> None:

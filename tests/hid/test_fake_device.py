@@ -172,7 +172,8 @@ def test_wait_returns_at_the_arrival_and_the_report_is_drained(
     assert src.wait(1.0) is True
     assert clock.monotonic() == pytest.approx(100.06)
     batch = src.drain()
-    assert (batch.dx, batch.reports, batch.t_first) == (7, 1, pytest.approx(100.06))
+    assert (batch.dx, batch.reports) == (7, 1)
+    assert batch.t_first == pytest.approx(100.06)
 
 
 def test_unplug_reports_lost_releases_buttons_and_replug_resumes_on_the_new_node(

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from bridge.hid.descriptor_file import read_descriptor_file
 from bridge.hid.fake import FakeClock, FakeDeviceSpec, FakeHidBackend
 from bridge.hid.layout import parse_pointer_layout
 from bridge.hid.select import parse_selector
@@ -123,3 +126,53 @@ def test_real_trackball_opens_and_drains(hw_hid: str) -> None:
         assert batch.connected and not batch.lost
     finally:
         src.close()
+
+
+DATA = Path(__file__).resolve().parents[1] / "data" / "hid-descriptors"
+MI_DONGLE = read_descriptor_file(DATA / "xiaomi_mi_dongle_wireless_mouse_2717_003b.txt")
+
+
+def test_buttons_held_in_one_report_survive_motion_in_another() -> None:
+    # The MI dongle sends buttons+wheel in report 1 and X/Y in report 2: report 2 says nothing about buttons.
+    clock = FakeClock()
+    backend = FakeHidBackend(clock)
+    path = backend.add_device(FakeDeviceSpec(MI_DONGLE, 0x2717, 0x003B))
+    src = HidrawSource(parse_selector("2717:003b"), backend, clock, stream_reads=False)
+    src.open()
+    backend.schedule(path, 0.001, bytes.fromhex("01 01 00 00"))  # button 1 down
+    backend.schedule(path, 0.002, bytes.fromhex("02 fd ff ff"))  # X -3, Y -1
+    backend.schedule(path, 0.003, bytes.fromhex("02 05 00 00"))  # X +5
+    clock.advance(0.01)
+    batch = src.drain()
+    assert (batch.dx, batch.dy, batch.buttons, batch.pressed, batch.released) == (2, -1, 1, 1, 0)
+    backend.schedule(path, 0.011, bytes.fromhex("02 01 00 00"))
+    backend.schedule(path, 0.012, bytes.fromhex("01 00 ff 00"))  # button 1 up, wheel -1
+    clock.advance(0.01)
+    batch = src.drain()
+    assert (batch.dx, batch.wheel, batch.buttons, batch.pressed, batch.released) == (1, -1, 0, 0, 1)
+
+
+def test_a_longer_report_is_one_report_and_a_short_one_is_zero_filled() -> None:
+    clock = FakeClock()
+    backend = FakeHidBackend(clock)
+    path = backend.add_device(FakeDeviceSpec(NANO, 0x046D, 0xC534))
+    src = HidrawSource(parse_selector("046d:c534"), backend, clock, stream_reads=False)
+    src.open()
+    report = bytes([2, 0, 0, 3, 0, 0, 0, 0])
+    backend.schedule(path, 0.001, report + report)  # 16 bytes in one read: one (padded) report, not two
+    backend.schedule(path, 0.002, bytes([2, 1, 0, 4]))  # short: zero-filled like Linux hid-core
+    clock.advance(0.01)
+    batch = src.drain()
+    assert (batch.dx, batch.reports, batch.ignored, batch.buttons) == (7, 2, 0, 1)
+
+
+def test_umockdev_stream_reads_are_split() -> None:
+    clock = FakeClock()
+    backend = FakeHidBackend(clock)
+    path = backend.add_device(FakeDeviceSpec(NANO, 0x046D, 0xC534))
+    src = HidrawSource(parse_selector("046d:c534"), backend, clock, stream_reads=True)
+    src.open()
+    report = bytes([2, 0, 0, 3, 0, 0, 0, 0])
+    backend.schedule(path, 0.001, report + report)
+    clock.advance(0.01)
+    assert (src.drain().dx, src.drain().reports) == (6, 0)
