@@ -418,6 +418,8 @@ def parse_descriptor(data: bytes) -> ReportDescriptor:
             tag = item.tag
             if tag == 0xA:  # Delimiter: keep only the first usage set of each delimited group
                 if item.unsigned == 1:
+                    if loc.delimiter_depth:
+                        raise DescriptorError("nested Delimiter", item.offset)  # as Linux refuses it
                     loc.delimiter_depth += 1
                     loc.delimiter_sets += 1
                 elif item.unsigned == 0:

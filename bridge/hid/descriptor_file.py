@@ -2,7 +2,9 @@
 
 - Raw binary, as ``/sys/class/hidraw/hidrawN/device/report_descriptor`` holds it.
 - Text: hex bytes written ``0x05, 0x01`` or ``05 01`` (or run together, ``0501``), any separators
-  (spaces, commas, colons, semicolons, braces), ``#`` starts a comment to the end of the line.
+  (spaces, commas, colons, semicolons, braces), ``#`` starts a comment to the end of the line; C
+  comments (``// ...`` and ``/* ... */``) are comments too, so a C array pasted from kernel or firmware
+  source reads as it is. A UTF-8 byte-order mark is skipped.
 - A hid-recorder file (``R: <length> 05 01 ...`` line): the ``R:`` line is the descriptor.
 
 A file is binary when it holds a control byte other than tab, newline and carriage return, or is not
@@ -69,8 +71,32 @@ def _tokens_to_bytes(name: str, lineno: int, text: str, out: bytearray, lines: l
                 lines.append(lineno)
 
 
+def _strip_comments(line: str, in_block: bool) -> tuple[str, bool]:
+    """``line`` without ``#``, ``//`` and ``/* */`` comments; ``in_block``: inside a ``/*`` comment."""
+    code: list[str] = []
+    i = 0
+    while i < len(line):
+        if in_block:
+            end = line.find("*/", i)
+            if end < 0:
+                return " ".join(code), True
+            i, in_block = end + 2, False
+            code.append(" ")
+            continue
+        if line.startswith("/*", i):
+            in_block = True
+            i += 2
+            continue
+        if line[i] == "#" or line.startswith("//", i):
+            break
+        code.append(line[i])
+        i += 1
+    return "".join(code), in_block
+
+
 def parse_descriptor_text(text: str, name: str = "<text>") -> DescriptorSource:
     """Hex-byte text (or a hid-recorder file) to descriptor bytes; errors name ``name:line``."""
+    text = text.removeprefix("\ufeff")
     out = bytearray()
     lines: list[int] = []
     text_lines = text.splitlines()
@@ -84,8 +110,10 @@ def parse_descriptor_text(text: str, name: str = "<text>") -> DescriptorSource:
         if len(out) != declared:
             raise InputError(f"{name}:{lineno}: R: line declares {declared} bytes but holds {len(out)}")
     else:
+        in_block = False
         for lineno, line in enumerate(text_lines, start=1):
-            _tokens_to_bytes(name, lineno, line.split("#", 1)[0], out, lines)
+            code, in_block = _strip_comments(line, in_block)
+            _tokens_to_bytes(name, lineno, code, out, lines)
     if not out:
         raise InputError(f"{name}: no descriptor bytes in the file")
     return DescriptorSource(name, bytes(out), tuple(lines))

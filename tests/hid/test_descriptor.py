@@ -183,6 +183,7 @@ def test_unit_exponent_nibble_is_signed() -> None:
         ("05 01 a1 01 a4 a4 a4 a4 a4 c0", "byte 8: Push nested deeper than 4"),
         ("05 01 a1 01 f4 c0", "byte 4: unknown global item tag 0xf"),
         ("05 01 a1 01 a8 00 c0", "byte 4: close Delimiter without an open one"),
+        ("05 01 a1 01 a9 01 a9 01 c0", "byte 6: nested Delimiter"),
     ],
 )
 def test_bad_descriptors_name_the_byte(data: str, message: str) -> None:

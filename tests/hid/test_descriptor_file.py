@@ -50,6 +50,9 @@ def test_raw_binary_file(tmp_path: Path) -> None:
         "05:01:09:02:A1:01",
         "# comment 0x99\n05 01 # trailing comment ff\n\n  09 02\ta1 01\r\n",
         "{ 0x5, 0x1, 0X09, 0x02, 0xA1, 0x01 };",
+        "\ufeff05 01 09 02 a1 01\n",  # UTF-8 byte-order mark
+        "0x05, 0x01,  // Usage Page (Generic Desktop)\n0x09, 0x02,  /* Usage (Mouse) */ 0xa1, 0x01,\n",
+        "/* a C array\n   0xff, 0xff */\n0x05, 0x01, 0x09, 0x02, 0xa1, 0x01 /* end */",
     ],
 )
 def test_text_spellings(text: str) -> None:
@@ -73,6 +76,9 @@ def test_non_ascii_comments_are_still_text(tmp_path: Path) -> None:
 def test_hid_recorder_file(tmp_path: Path) -> None:
     p = tmp_path / "rec.hid"
     p.write_text("# recorded\nR: 6 05 01 09 02 a1 01\nN: Some Mouse\nI: 3 046d c534\nE: 0.000000 2 01 02\n")
+    assert read_descriptor_file(p) == bytes.fromhex("05 01 09 02 a1 01")
+    # hid-decode / hid-recorder output: the commented byte listing is ignored, the R: line is the descriptor
+    p.write_text("# Mouse\n# 0x05, 0x01,  // Usage Page (Generic Desktop)  0\n#\nR: 6 05 01 09 02 a1 01\n")
     assert read_descriptor_file(p) == bytes.fromhex("05 01 09 02 a1 01")
     p.write_text("R: 7 05 01 09 02 a1 01\n")
     with pytest.raises(InputError) as exc:
