@@ -208,6 +208,25 @@ def test_shutdown_error_turns_torque_off_until_reboot() -> None:
     assert s.torque_enabled
 
 
+@pytest.mark.parametrize("kind", list(HardwareError))
+@pytest.mark.parametrize("in_mask", [True, False])
+def test_every_hardware_error_honours_the_shutdown_mask(kind: HardwareError, in_mask: bool) -> None:
+    s = Servo(XM430_W350)
+    mask = 1 << kind if in_mask else 0xFF & ~(1 << kind)
+    assert s.write(63, bytes((mask,)), 0.0) == 0
+    assert s.write(64, b"\x01", 0.0) == 0
+    s.inject_hardware_error(kind, now=0.1)
+    assert s.value("Hardware Error Status") == 1 << kind
+    assert s.status_error(0) == 0x80  # Alert in every status
+    assert s.torque_enabled is not in_mask
+    assert s.write(64, b"\x01", 0.2) == 0
+    assert s.torque_enabled is not in_mask  # only Reboot brings torque back after a shutdown
+    s.reboot(1.0)
+    assert (s.value("Hardware Error Status"), s.status_error(0)) == (0, 0)
+    assert s.write(64, b"\x01", 1.2) == 0
+    assert s.torque_enabled
+
+
 def test_error_outside_the_shutdown_mask_alerts_but_keeps_torque() -> None:
     s = Servo(XL430_W250)
     assert s.write(64, b"\x01", 0.0) == 0
