@@ -7,6 +7,11 @@ check of the bridge's decoder.
 Which report: the first input report with both X (0x01:0x30) and Y (0x01:0x31), or the one named by
 ``report_id``. Each usage is written at its first field only; fields that repeat a usage (a Report
 Count beyond the Usage Maximum, as on the Logitech c077) and constant (padding) fields stay 0.
+
+Devices that spread one motion over several reports (the Xiaomi MI dongle sends buttons and wheels in
+report 1, X/Y in report 2): without ``report_id``, the other input reports holding Button-page usages,
+Wheel or AC Pan that the X/Y report lacks are companions, and :meth:`ReportEncoder.encode_all` sends
+the X/Y report and every companion for each step, as such a device does (so a release is sent too).
 """
 
 from __future__ import annotations
@@ -80,14 +85,17 @@ class ReportEncoder:
         self._report = report
         self.report_id: int | None = report.report_ID if report.numbered else None
         self.size: int = int(report.size)
-        slots: dict[int, _Slot] = {}
-        for f in report.fields:
-            if f.is_const or f.usage in slots:
-                continue
-            slots[int(f.usage)] = _Slot(
-                int(f.usage), str(f.usage_name), int(f.logical_min), int(f.logical_max), f
-            )
-        self._slots = slots
+        self._slots = _slots_of(report)
+        self.companions: tuple[ReportEncoder, ...] = ()
+        if report_id is None:
+            companions: list[ReportEncoder] = []
+            for rid, rep in reports.items():
+                if rep is report or rid < 0:
+                    continue
+                extra = {u for u in _slots_of(rep) if _is_pointer_usage(u)} - set(self._slots)
+                if extra:
+                    companions.append(ReportEncoder(descriptor, rid, name))
+            self.companions = tuple(companions)
 
     @property
     def usages(self) -> frozenset[int]:
@@ -125,9 +133,25 @@ class ReportEncoder:
             values[usage] = v
         return values
 
+    def encode_all(self, step: MotionStep, where: str = "step") -> list[bytes]:
+        """The reports the device sends for ``step``: the X/Y report, then each companion report."""
+        if not self.companions:
+            return [self.encode(step, where)]
+        values = self.values_for(step)
+        reports: list[bytes] = []
+        for enc in (self, *self.companions):
+            mine = {u: v for u, v in values.items() if u in enc._slots}
+            reports.append(enc._encode_values(mine, where))
+        for usage, v in values.items():
+            if v and not any(usage in enc._slots for enc in (self, *self.companions)):
+                raise SimInputError(f"{where}: no input report has a field for usage {_usage_label(usage)}")
+        return reports
+
     def encode(self, step: MotionStep, where: str = "step") -> bytes:
         """The report bytes (report ID first when the device numbers its reports)."""
-        values = self.values_for(step)
+        return self._encode_values(self.values_for(step), where)
+
+    def _encode_values(self, values: Mapping[int, int], where: str) -> bytes:
         r = [0] * self.size
         if self.report_id is not None:
             r[0] = self.report_id
@@ -144,6 +168,21 @@ class ReportEncoder:
                 )
             slot.hid_field.fill_values(r, [v] + [0] * (int(slot.hid_field.count) - 1))
         return bytes(r)
+
+
+def _slots_of(report: Any) -> dict[int, _Slot]:
+    slots: dict[int, _Slot] = {}
+    for f in report.fields:
+        if f.is_const or f.usage in slots:
+            continue
+        slots[int(f.usage)] = _Slot(
+            int(f.usage), str(f.usage_name), int(f.logical_min), int(f.logical_max), f
+        )
+    return slots
+
+
+def _is_pointer_usage(usage: int) -> bool:
+    return usage in (USAGE_WHEEL, USAGE_AC_PAN) or (usage >> 16 == BUTTON_PAGE and usage & 0xFFFF != 0)
 
 
 def _usage_label(usage: int) -> str:

@@ -14,14 +14,18 @@ from firmware_sim.trackball.umockdev_fixture import TimedReport
 
 
 def reports_from_motion(lines: Sequence[ScriptLine], encoder: ReportEncoder) -> list[TimedReport]:
-    """One report per script line, encoded by ``encoder``; ``raw`` lines pass unchanged."""
+    """The reports of each script line, encoded by ``encoder``; ``raw`` lines pass unchanged.
+
+    One report per line, or several at the line's time for a device that spreads one motion over
+    several reports (:meth:`ReportEncoder.encode_all`).
+    """
     out: list[TimedReport] = []
     for line in lines:
         if line.raw is not None:
             out.append(TimedReport(line.t, line.raw))
         else:
             assert line.step is not None
-            out.append(TimedReport(line.t, encoder.encode(line.step, line.where)))
+            out.extend(TimedReport(line.t, r) for r in encoder.encode_all(line.step, line.where))
     return out
 
 

@@ -112,3 +112,16 @@ def test_not_a_pointer_descriptor() -> None:
         ReportEncoder(keyboardish, name="kbd")
     with pytest.raises(SimInputError, match=r"^bad: hid-tools cannot parse the descriptor: "):
         ReportEncoder(bytes.fromhex("05010906a101810103c0"), name="bad")
+
+
+def test_a_motion_spread_over_two_reports_is_sent_as_both() -> None:
+    # Xiaomi MI dongle: buttons and wheels in report 1, 12-bit X/Y in report 2 (kernel selftest device).
+    enc = ReportEncoder(load_descriptor(DATA / "xiaomi_mi_dongle_wireless_mouse_2717_003b.txt"))
+    assert enc.report_id == 2 and [c.report_id for c in enc.companions] == [1]
+    step = MotionStep(dx=-3, dy=5, wheel=-1, hwheel=2, buttons=0b101)
+    assert enc.encode_all(step) == [bytes.fromhex("02 fd 5f 00"), bytes.fromhex("01 05 ff 02")]
+    # a release is a report too: the button report goes out with every step
+    assert enc.encode_all(MotionStep(dx=1)) == [bytes.fromhex("02 01 00 00"), bytes.fromhex("01 00 00 00")]
+    single = ReportEncoder(load_descriptor(DATA / "logitech_nano_receiver_c534_mouse.txt"))
+    assert single.companions == ()
+    assert single.encode_all(MotionStep(dx=1)) == [single.encode(MotionStep(dx=1))]
