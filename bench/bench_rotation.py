@@ -43,25 +43,11 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 from scipy.spatial.transform import Rotation, Slerp  # noqa: E402
 
+from bridge.rotation.gimbal import pan_tilt_from_quat  # noqa: E402
 from bridge.rotation.interpolation import slerp  # noqa: E402
 from bridge.rotation.quaternion import Quat, angle_between, multiply, normalize, rotate  # noqa: E402
 
-PanTilt = Callable[[Quat], tuple[float, float]]
-
-
-def _inline_pan_tilt(q: Quat) -> tuple[float, float]:
-    dx, dy, dz = rotate(q, (1.0, 0.0, 0.0))
-    return math.atan2(dy, dx), math.atan2(dz, math.hypot(dx, dy))
-
-
-try:
-    from bridge.rotation.gimbal import pan_tilt_from_quat as _gimbal_pan_tilt
-
-    pan_tilt_from_quat: PanTilt = _gimbal_pan_tilt
-    PAN_TILT_SOURCE = "bridge.rotation.gimbal.pan_tilt_from_quat"
-except ImportError:  # pragma: no cover - depends on the tree
-    pan_tilt_from_quat = _inline_pan_tilt
-    PAN_TILT_SOURCE = "inline d = q (1,0,0) q^-1, atan2 (gimbal.pan_tilt_from_quat not available)"
+PAN_TILT_SOURCE = "bridge.rotation.gimbal.pan_tilt_from_quat"
 
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -343,34 +329,33 @@ def accuracy_summary() -> None:
     ref = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(ref)
     from bridge.rotation.interpolation import rotate_towards
-    from bridge.rotation.quaternion import angle_between, canonical, inverse, power
+    from bridge.rotation.quaternion import canonical, inverse, power
 
     groups: dict[str, dict[str, float]] = {}
+    err = ref.err  # rotation angle to the unrounded reference, computed in mpmath
 
-    def note(group: str, kind: str, err: float) -> None:
+    def note(group: str, kind: str, e: float) -> None:
         g = groups.setdefault(group, {})
-        g[kind] = max(g.get(kind, 0.0), err)
+        g[kind] = max(g.get(kind, 0.0), e)
 
     inside = [t for t in ref.TS if 0.0 <= t <= 1.0]
     outside = [t for t in ref.TS if not 0.0 <= t <= 1.0]
-    for name, q0, q1 in ref.PAIRS:
-        group = name.split(" #")[0].rsplit(" ", 1)[0] if "#" in name else name
+    for _name, q0, q1 in ref.PAIRS:
         for ts, label in ((inside, "t in [0,1]"), (outside, "t outside")):
             for t in ts:
-                expect = ref._f(ref.mp_slerp(q0, q1, t))
-                note(label, "slerp scalar", angle_between(slerp(q0, q1, t), expect))
+                expect = ref.mp_slerp(q0, q1, t)
+                note(label, "slerp scalar", err(slerp(q0, q1, t), expect))
                 pair = slerp(np.array(q0), np.array(q1), np.array([t]))[0]
-                note(label, "slerp batch pair", angle_between(tuple(pair), expect))
+                note(label, "slerp batch pair", err(pair.tolist(), expect))
                 many = slerp(np.array([q0, q0]), np.array([q1, q1]), np.array([t, t]))[0]
-                note(label, "slerp batch many", angle_between(tuple(many), expect))
+                note(label, "slerp batch many", err(many.tolist(), expect))
                 r = canonical(multiply(q1, inverse(q0)))
-                note(label, "power", angle_between(power(r, t), ref._f(ref.mp_power(r, t))))
+                note(label, "power", err(power(r, t), ref.mp_power(r, t)))
         for m in ref._max_angles(q0, q1):
-            expect = ref._f(ref.mp_rotate_towards(q0, q1, m))
-            note("rotate_towards", "scalar", angle_between(rotate_towards(q0, q1, m), expect))
+            expect = ref.mp_rotate_towards(q0, q1, m)
+            note("rotate_towards", "scalar", err(rotate_towards(q0, q1, m), expect))
             b = rotate_towards(np.array([q0]), np.array([q1]), np.array([m]))[0]
-            note("rotate_towards", "batch", angle_between(tuple(b), expect))
-        del group
+            note("rotate_towards", "batch", err(b.tolist(), expect))
     print(f"\naccuracy vs the mpmath reference ({len(ref.PAIRS)} pairs, angles 1e-12 .. pi; rad)")
     for group, kinds in groups.items():
         print(f"  {group:<16} " + "  ".join(f"{k}: {v:.1e}" for k, v in kinds.items()))

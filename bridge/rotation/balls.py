@@ -27,6 +27,7 @@ from typing import overload
 
 import numpy as np
 
+from bridge.rotation._vec import as_quats, as_vecs, cross, inner, norm3, unit3, unit3_batch
 from bridge.rotation.quaternion import Array, Quat, QuatIn, Vec3
 
 __all__ = [
@@ -59,22 +60,11 @@ _sqrt = math.sqrt
 _hypot = math.hypot
 
 
-def _unit(v: Sequence[float], what: str) -> Vec3:
-    x, y, z = v
-    n = _hypot(x, y, z)
-    if not (n > 0.0) or n == math.inf:
-        raise ValueError(f"{what} must be a non-zero finite vector, got {tuple(v)!r}")
-    return (x / n, y / n, z / n)
+_unit = unit3
 
 
-def _unit_batch(V: Array, what: str) -> Array:
-    if V.shape[-1:] != (3,):
-        raise ValueError(f"expected {what} of shape (..., 3), got {V.shape}")
-    N = np.hypot(np.hypot(V[..., 0], V[..., 1]), V[..., 2])
-    if not np.all((N > 0.0) & np.isfinite(N)):
-        raise ValueError(f"{what} must be non-zero finite vectors")
-    result: Array = V / N[..., None]
-    return result
+def _unit_batch(V: Array | Sequence[float], what: str) -> Array:
+    return unit3_batch(as_vecs(V, what), f"{what} must be non-zero finite vectors")
 
 
 # --- viewport -------------------------------------------------------------------------------------------
@@ -188,12 +178,12 @@ def arcball(p0: Array | Sequence[float], p1: Array | Sequence[float]) -> Quat | 
         z = ax * by - ay * bx
         n = _hypot(w, x, y, z)
         return (w / n, x / n, y / n, z / n)
-    A = _unit_batch(np.asarray(p0, dtype=np.float64), "ball points p0")
-    B = _unit_batch(np.asarray(p1, dtype=np.float64), "ball points p1")
+    A = _unit_batch(p0, "ball points p0")
+    B = _unit_batch(p1, "ball points p1")
     A, B = np.broadcast_arrays(A, B)
-    W = np.einsum("...i,...i->...", A, B)
-    Q = np.concatenate((W[..., None], _cross(A, B)), axis=-1)
-    result: Array = Q / np.sqrt(np.einsum("...i,...i->...", Q, Q))[..., None]
+    W = inner(A, B)
+    Q = np.concatenate((W[..., None], cross(A, B)), axis=-1)
+    result: Array = Q / np.sqrt(inner(Q, Q))[..., None]
     return result
 
 
@@ -222,12 +212,12 @@ def trackball(p0: Array | Sequence[float], p1: Array | Sequence[float]) -> Quat 
         if n == 0.0 or w <= 0.0:
             return _half_turn_normal_to(ax, ay, az)
         return (w / n, x / n, y / n, z / n)
-    A = _unit_batch(np.asarray(p0, dtype=np.float64), "ball points p0")
-    B = _unit_batch(np.asarray(p1, dtype=np.float64), "ball points p1")
+    A = _unit_batch(p0, "ball points p0")
+    B = _unit_batch(p1, "ball points p1")
     A, B = np.broadcast_arrays(A, B)
-    W = 1.0 + np.einsum("...i,...i->...", A, B)
-    Q = np.concatenate((W[..., None], _cross(A, B)), axis=-1)
-    N = np.sqrt(np.einsum("...i,...i->...", Q, Q))
+    W = 1.0 + inner(A, B)
+    Q = np.concatenate((W[..., None], cross(A, B)), axis=-1)
+    N = np.sqrt(inner(Q, Q))
     bad = (N == 0.0) | (W <= 0.0)
     result: Array = Q / np.where(bad, 1.0, N)[..., None]
     if np.any(bad):
@@ -245,12 +235,6 @@ def _half_turn_normal_to(ax: float, ay: float, az: float) -> Quat:
         vx, vy, vz = 0.0, az, -ay
     n = _hypot(vx, vy, vz)
     return (0.0, vx / n, vy / n, vz / n)
-
-
-def _cross(a: Array, b: Array) -> Array:
-    ax, ay, az = a[..., 0], a[..., 1], a[..., 2]
-    bx, by, bz = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack((ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx), axis=-1)
 
 
 # --- constraint axes ------------------------------------------------------------------------------------
@@ -289,18 +273,16 @@ def constrain_to_axis(p: Array | Sequence[float], axis: Array | Sequence[float])
         if h == 0.0:
             return (1.0, 0.0, 0.0)
         return (-ay / h, ax / h, 0.0)
-    A = _unit_batch(np.asarray(axis, dtype=np.float64), "constraint axis")
-    P = np.asarray(p, dtype=np.float64)
-    if P.shape[-1:] != (3,):
-        raise ValueError(f"expected ball points of shape (..., 3), got {P.shape}")
+    A = _unit_batch(axis, "constraint axis")
+    P = as_vecs(p, "ball points")
     P, A = np.broadcast_arrays(P, A)
-    D = np.einsum("...i,...i->...", A, P)
+    D = inner(A, P)
     O = P - D[..., None] * A
-    N = np.hypot(np.hypot(O[..., 0], O[..., 1]), O[..., 2])  # no underflow, like the scalar path
+    N = norm3(O)  # no underflow, like the scalar path
     tiny = (N > 0.0) & (N < _TINY)
     if np.any(tiny):
         O = np.where(tiny[..., None], O * _UPSCALE, O)
-        N = np.hypot(np.hypot(O[..., 0], O[..., 1]), O[..., 2])
+        N = norm3(O)
     N = np.where(O[..., 2] < 0.0, -N, N)
     H = np.hypot(A[..., 0], A[..., 1])
     Hs = np.where(H == 0.0, 1.0, H)
@@ -349,9 +331,7 @@ def eye_to_camera(q_eye: Array | QuatIn) -> Quat | Array:
     if not isinstance(q_eye, np.ndarray):
         w, x, y, z = q_eye
         return (w, -z, -x, y)
-    Q = np.asarray(q_eye, dtype=np.float64)
-    if Q.shape[-1:] != (4,):
-        raise ValueError(f"expected quaternions of shape (..., 4), got {Q.shape}")
+    Q = as_quats(q_eye)
     return np.stack((Q[..., 0], -Q[..., 3], -Q[..., 1], Q[..., 2]), axis=-1)
 
 
@@ -372,7 +352,5 @@ def camera_delta(q_eye: Array | QuatIn, *, grab_world: bool = False) -> Quat | A
     if not isinstance(q_eye, np.ndarray):
         w, x, y, z = q_eye
         return (w, z, x, -y)
-    Q = np.asarray(q_eye, dtype=np.float64)
-    if Q.shape[-1:] != (4,):
-        raise ValueError(f"expected quaternions of shape (..., 4), got {Q.shape}")
+    Q = as_quats(q_eye)
     return np.stack((Q[..., 0], Q[..., 3], Q[..., 1], -Q[..., 2]), axis=-1)

@@ -30,6 +30,7 @@ from typing import TypeAlias, overload
 
 import numpy as np
 
+from bridge.rotation._vec import as_quats, as_vecs, inner, norm3, norm4, unit3, unit3_batch
 from bridge.rotation.quaternion import Array, Quat, QuatIn, Vec3, canonical
 
 __all__ = [
@@ -74,20 +75,6 @@ _cos = math.cos
 # input checks (batch path)
 
 
-def _quat_batch(q: Array | QuatIn) -> Array:
-    a = np.asarray(q, dtype=np.float64)
-    if a.shape[-1:] != (4,):
-        raise ValueError(f"expected quaternions of shape (..., 4), got {a.shape}")
-    return a
-
-
-def _vec_batch(v: Array | VecIn, what: str = "vectors") -> Array:
-    a = np.asarray(v, dtype=np.float64)
-    if a.shape[-1:] != (3,):
-        raise ValueError(f"expected {what} of shape (..., 3), got {a.shape}")
-    return a
-
-
 def _mat_batch(m: Array | MatIn, n: int) -> Array:
     a = np.asarray(m, dtype=np.float64)
     if a.shape[-2:] != (n, n):
@@ -95,26 +82,12 @@ def _mat_batch(m: Array | MatIn, n: int) -> Array:
     return a
 
 
-def _norm3(V: Array) -> Array:
-    # hypot, not sqrt(sum of squares): no underflow for components below 1e-154
-    result: Array = np.hypot(np.hypot(V[..., 0], V[..., 1]), V[..., 2])
-    return result
-
-
 def _unit_axis(axis: VecIn) -> Vec3:
-    x, y, z = axis
-    n = math.hypot(x, y, z)
-    if not (n > 0.0) or n == math.inf:
-        raise ValueError(f"rotation axis must be a non-zero finite vector, got {tuple(axis)!r}")
-    return (x / n, y / n, z / n)
+    return unit3(axis, "rotation axis")
 
 
 def _unit_axis_batch(A: Array) -> Array:
-    N = _norm3(A)
-    if not np.all((N > 0.0) & np.isfinite(N)):
-        raise ValueError("rotation axis must be a non-zero finite vector (batch)")
-    result: Array = A / N[..., None]
-    return result
+    return unit3_batch(A, "rotation axis must be a non-zero finite vector (batch)")
 
 
 # --------------------------------------------------------------------------------------------------
@@ -146,15 +119,15 @@ def to_matrix(q: Array | QuatIn) -> Mat3 | Array:
             (xy + wz, 1.0 - (xx + zz), yz - wx),
             (xz - wy, yz + wx, 1.0 - (xx + yy)),
         )
-    return _to_matrix_batch(_quat_batch(q))
+    return _to_matrix_batch(as_quats(q))
 
 
 def _to_matrix_batch(Q: Array) -> Array:
-    N = np.hypot(np.hypot(Q[..., 0], Q[..., 1]), np.hypot(Q[..., 2], Q[..., 3]))
+    N = norm4(Q)
     if not np.all((N > 0.0) & np.isfinite(N)):
         raise ValueError("a zero or non-finite quaternion in the batch is no rotation")
     Q = Q / N[..., None]
-    S = 2.0 / np.einsum("...i,...i->...", Q, Q)
+    S = 2.0 / inner(Q, Q)
     w, x, y, z = Q[..., 0], Q[..., 1], Q[..., 2], Q[..., 3]
     xs, ys, zs = x * S, y * S, z * S
     wx, wy, wz = w * xs, w * ys, w * zs
@@ -245,7 +218,7 @@ def to_matrix4(q: Array | QuatIn) -> Mat4 | Array:
     """Gortler's 4x4 matrix ``M^q``: the rotation of ``q`` in the upper-left block, no translation."""
     if not isinstance(q, np.ndarray):
         return make_transform(q, (0.0, 0.0, 0.0))
-    Q = _quat_batch(q)
+    Q = as_quats(q)
     return _make_transform_batch(Q, np.zeros((*Q.shape[:-1], 3)))
 
 
@@ -314,8 +287,8 @@ def make_transform(q: Array | QuatIn, t: Array | VecIn) -> Mat4 | Array:
             (r20, r21, r22, float(tz)),
             (0.0, 0.0, 0.0, 1.0),
         )
-    Q = _quat_batch(q)
-    P = _vec_batch(t, "translations")
+    Q = as_quats(q)
+    P = as_vecs(t, "translations")
     shape = np.broadcast_shapes(Q.shape[:-1], P.shape[:-1])
     return _make_transform_batch(np.broadcast_to(Q, (*shape, 4)), np.broadcast_to(P, (*shape, 3)))
 
@@ -370,7 +343,7 @@ def from_axis_angle(axis: Array | VecIn, angle: float | Array) -> Quat | Array:
         h = 0.5 * angle
         s = _sin(h)
         return (_cos(h), s * x, s * y, s * z)
-    N = _unit_axis_batch(_vec_batch(axis, "axes"))
+    N = _unit_axis_batch(as_vecs(axis, "axes"))
     H = 0.5 * np.asarray(angle, dtype=np.float64)
     N, H = np.broadcast_arrays(N, H[..., None])
     return np.concatenate((np.cos(H[..., :1]), np.sin(H) * N), axis=-1)
@@ -400,14 +373,14 @@ def to_axis_angle(q: Array | QuatIn) -> tuple[Vec3, float] | tuple[Array, Array]
             cx, cy, cz = cx * _HUGE_POW2, cy * _HUGE_POW2, cz * _HUGE_POW2
             r = math.hypot(cx, cy, cz)
         return (cx / r, cy / r, cz / r), theta
-    Q = _canonical_nonzero(_quat_batch(q))
+    Q = _canonical_nonzero(as_quats(q))
     V = Q[..., 1:]
-    R = _norm3(V)
+    R = norm3(V)
     angle: Array = 2.0 * np.arctan2(R, Q[..., 0])
     tiny = R < _TINY
     if np.any(tiny):  # subnormal range: scale up exactly (a power of two) before dividing
         V = np.where(tiny[..., None], V * _HUGE_POW2, V)
-        R = _norm3(V)
+        R = norm3(V)
     has_axis = R > 0.0
     axis: Array = np.where(
         has_axis[..., None], V / np.where(has_axis, R, 1.0)[..., None], np.array([1.0, 0.0, 0.0])
@@ -445,7 +418,7 @@ def axis_angle_matrix(axis: Array | VecIn, angle: float | Array) -> Mat3 | Array
             (xy + sz, 1.0 - c1 * (x * x + z * z), yz - sx),
             (xz - sy, yz + sx, 1.0 - c1 * (x * x + y * y)),
         )
-    N = _unit_axis_batch(_vec_batch(axis, "axes"))
+    N = _unit_axis_batch(as_vecs(axis, "axes"))
     A = np.asarray(angle, dtype=np.float64)
     N, A = np.broadcast_arrays(N, A[..., None])
     A = A[..., 0]
@@ -494,8 +467,8 @@ def rotation_about_axis_through_point(
             (r20, r21, r22, pz - (r20 * px + r21 * py + r22 * pz)),
             (0.0, 0.0, 0.0, 1.0),
         )
-    Rb = axis_angle_matrix(_vec_batch(axis, "axes"), np.asarray(angle, dtype=np.float64))
-    P = _vec_batch(point, "points")
+    Rb = axis_angle_matrix(as_vecs(axis, "axes"), np.asarray(angle, dtype=np.float64))
+    P = as_vecs(point, "points")
     shape = np.broadcast_shapes(Rb.shape[:-2], P.shape[:-1])
     Rb = np.broadcast_to(Rb, (*shape, 3, 3))
     P = np.broadcast_to(P, (*shape, 3))
@@ -522,8 +495,8 @@ def from_rotvec(v: Array | VecIn) -> Quat | Array:
         theta = math.hypot(x, y, z)
         s = _sin(0.5 * theta) / theta if theta > 0.0 else 0.5
         return (_cos(0.5 * theta), s * x, s * y, s * z)
-    V = _vec_batch(v, "rotation vectors")
-    TH = _norm3(V)
+    V = as_vecs(v, "rotation vectors")
+    TH = norm3(V)
     nz = TH > 0.0
     S = np.where(nz, np.sin(0.5 * TH) / np.where(nz, TH, 1.0), 0.5)
     return np.concatenate((np.cos(0.5 * TH)[..., None], S[..., None] * V), axis=-1)
@@ -545,9 +518,9 @@ def to_rotvec(q: Array | QuatIn) -> Vec3 | Array:
         cw, cx, cy, cz = canonical((w, x, y, z))
         angle = 2.0 * _atan2(r, cw)
         return (angle * (cx / r), angle * (cy / r), angle * (cz / r))
-    Q = _canonical_nonzero(_quat_batch(q))
+    Q = _canonical_nonzero(as_quats(q))
     V = Q[..., 1:]
-    R = _norm3(V)
+    R = norm3(V)
     nz = R > 0.0
     U = V / np.where(nz, R, 1.0)[..., None]
     result: Array = (2.0 * np.arctan2(R, Q[..., 0]))[..., None] * U

@@ -43,6 +43,7 @@ from typing import overload
 
 import numpy as np
 
+from bridge.rotation._vec import as_quats, mul, mul4
 from bridge.rotation.quaternion import Array, Quat, QuatIn, Vec3
 
 __all__ = [
@@ -123,17 +124,6 @@ def _elementary(axis: int, angle: float) -> Quat:
     return (c, 0.0, 0.0, s)
 
 
-def _mul(a: Quat, b: Quat) -> Quat:
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return (
-        aw * bw - ax * bx - ay * by - az * bz,
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-    )
-
-
 @overload
 def from_euler(seq: str, angles: Sequence[float]) -> Quat: ...
 @overload
@@ -155,8 +145,8 @@ def from_euler(seq: str, angles: Array | Sequence[float]) -> Quat | Array:
         q1 = _elementary(i1, a1)
         q2 = _elementary(i2, a2)
         if p.extrinsic:
-            return _mul(q2, _mul(q1, q0))
-        return _mul(_mul(q0, q1), q2)
+            return mul4(q2, mul4(q1, q0))
+        return mul4(mul4(q0, q1), q2)
     A = np.asarray(angles, dtype=np.float64)
     if A.shape[-1:] != (3,):
         raise ValueError(f"expected Euler angles of shape (..., 3), got {A.shape}")
@@ -170,22 +160,8 @@ def from_euler(seq: str, angles: Array | Sequence[float]) -> Quat | Array:
         e[..., axis + 1] = S[..., n]
         parts.append(e)
     if p.extrinsic:
-        return _mul_batch(parts[2], _mul_batch(parts[1], parts[0]))
-    return _mul_batch(_mul_batch(parts[0], parts[1]), parts[2])
-
-
-def _mul_batch(A: Array, B: Array) -> Array:
-    aw, ax, ay, az = A[..., 0], A[..., 1], A[..., 2], A[..., 3]
-    bw, bx, by, bz = B[..., 0], B[..., 1], B[..., 2], B[..., 3]
-    return np.stack(
-        (
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ),
-        axis=-1,
-    )
+        return mul(parts[2], mul(parts[1], parts[0]))
+    return mul(mul(parts[0], parts[1]), parts[2])
 
 
 def _wrap(a: float) -> float:
@@ -240,12 +216,10 @@ def to_euler(q: Array | QuatIn, seq: str, *, lock_tolerance: float = DEFAULT_LOC
         if not p.proper:
             mid -= _HALF_PI
         return (_wrap(first), mid, _wrap(third))
-    return _to_euler_batch(np.asarray(q, dtype=np.float64), p, lock_tolerance)
+    return _to_euler_batch(as_quats(q), p, lock_tolerance)
 
 
 def _to_euler_batch(Q: Array, p: _Seq, tol: float) -> Array:
-    if Q.shape[-1:] != (4,):
-        raise ValueError(f"expected quaternions of shape (..., 4), got {Q.shape}")
     if not np.all(np.any(Q != 0.0, axis=-1)):
         raise ValueError("the zero quaternion is no rotation (batch)")
     w = Q[..., 0]

@@ -28,6 +28,7 @@ from typing import overload
 
 import numpy as np
 
+from bridge.rotation._vec import as_quats, inner, unit3
 from bridge.rotation.quaternion import Array, Quat, QuatIn, conjugate, multiply
 
 __all__ = [
@@ -123,12 +124,10 @@ def pan_tilt_from_quat(q: Array | QuatIn, *, half_open: bool = True) -> tuple[fl
         if pan == -_PI and half_open:
             pan = _PI
         return (pan, tilt)
-    return _pan_tilt_batch(np.asarray(q, dtype=np.float64), half_open)
+    return _pan_tilt_batch(as_quats(q), half_open)
 
 
 def _pan_tilt_batch(Q: Array, half_open: bool = True) -> Array:
-    if Q.shape[-1:] != (4,):
-        raise ValueError(f"expected quaternions of shape (..., 4), got {Q.shape}")
     W, X, Y, Z = Q[..., 0], Q[..., 1], Q[..., 2], Q[..., 3]
     WW, XX, YY, ZZ = W * W, X * X, Y * Y, Z * Z
     N2 = WW + XX + YY + ZZ
@@ -231,13 +230,7 @@ def swing_twist(q: Array | QuatIn, axis: Array | Sequence[float]) -> tuple[Quat,
     :func:`pan_tilt_from_quat` for the head.
     """
     if not isinstance(q, np.ndarray) and not isinstance(axis, np.ndarray):
-        ax, ay, az = axis
-        an = _hypot(ax, ay, az)
-        if not (an > 0.0) or an == math.inf:
-            raise ValueError(f"swing-twist axis must be a non-zero finite vector, got {tuple(axis)!r}")
-        ax /= an
-        ay /= an
-        az /= an
+        ax, ay, az = unit3(axis, "swing-twist axis")
         w, x, y, z = q
         s = x * ax + y * ay + z * az
         m = max(abs(w), abs(s))
@@ -261,13 +254,13 @@ def swing_twist(q: Array | QuatIn, axis: Array | Sequence[float]) -> tuple[Quat,
 def _swing_twist_batch(Q: Array, A: Array) -> tuple[Array, Array]:
     if Q.shape[-1:] != (4,) or A.shape[-1:] != (3,):
         raise ValueError(f"expected quaternions (..., 4) and axes (..., 3), got {Q.shape} and {A.shape}")
-    AN = np.sqrt(np.einsum("...i,...i->...", A, A))
+    AN = np.sqrt(inner(A, A))
     if not np.all((AN > 0.0) & np.isfinite(AN)):
         raise ValueError("swing-twist axis must be a non-zero finite vector")
     shape = np.broadcast_shapes(Q.shape[:-1], A.shape[:-1])
     Q = np.broadcast_to(Q, (*shape, 4))
     U = np.broadcast_to(A / AN[..., None], (*shape, 3))
-    S = np.einsum("...i,...i->...", Q[..., 1:], U)
+    S = inner(Q[..., 1:], U)
     M = np.maximum(np.abs(Q[..., 0]), np.abs(S))
     degenerate = M == 0.0
     MS = np.where(degenerate, 1.0, M)

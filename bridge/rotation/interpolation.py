@@ -27,6 +27,9 @@ from typing import overload
 
 import numpy as np
 
+from bridge.rotation._vec import as_quats as _batch
+from bridge.rotation._vec import inner as _inner
+from bridge.rotation._vec import unit4 as _unit
 from bridge.rotation.conversions import Mat4, MatIn, make_transform, split_transform
 from bridge.rotation.quaternion import (
     Array,
@@ -66,15 +69,6 @@ _TINY = 1e-150
 # helpers (scalar path)
 
 
-def _unit(q: QuatIn) -> Quat:
-    # Same arithmetic as quaternion.normalize (bit-identical results), inlined for the hot path.
-    w, x, y, z = q
-    n = _hypot(w, x, y, z)
-    if not (n > 0.0) or n == _INF:
-        raise ValueError(f"cannot normalize quaternion {tuple(q)!r} (norm {n})")
-    return (w / n, x / n, y / n, z / n)
-
-
 def _tie_flips(a: Quat, b: Quat) -> bool:
     """For ``dot(a, b) == 0``: does ``cn(b a^-1)`` negate ``b a^-1`` (first non-zero of its vector < 0)?"""
     r = multiply(b, conjugate(a))
@@ -90,13 +84,6 @@ def _check_angle(max_angle: float) -> None:
 # helpers (batch path)
 
 
-def _batch(q: Array | QuatIn) -> Array:
-    a = np.asarray(q, dtype=np.float64)
-    if a.shape[-1:] != (4,):
-        raise ValueError(f"expected quaternions of shape (..., 4), got {a.shape}")
-    return a
-
-
 def _unit_batch(q: Array | QuatIn) -> Array:
     # quaternion.normalize (hypot norms: no under/overflow), so batch ends equal normalize(q) bit for bit
     result: Array = normalize(_batch(q))
@@ -105,15 +92,10 @@ def _unit_batch(q: Array | QuatIn) -> Array:
 
 def _fast_norm(Q: Array) -> Array | None:
     """``sqrt(sum q_i^2)``: 3x cheaper than the hypot chain; None where squares could under/overflow."""
-    N = np.sqrt(_dot_batch(Q, Q))
+    N = np.sqrt(_inner(Q, Q))
     if np.all((N > 1e-150) & (N < 1e150)):
         return N
     return None
-
-
-def _dot_batch(A: Array, B: Array) -> Array:
-    result: Array = np.einsum("...i,...i->...", A, B)
-    return result
 
 
 def _short_signs(A: Array, B: Array, D: Array) -> Array:
@@ -223,7 +205,7 @@ def _slerp_batch(Q0: Array, Q1: Array, T: Array) -> Array:
     if NB is None:
         Q1 = _unit_batch(Q1)
         NB = np.ones(Q1.shape[:-1])
-    D = _dot_batch(Q0, Q1) / (NA * NB)
+    D = _inner(Q0, Q1) / (NA * NB)
     SG = _short_signs(Q0, Q1, D)
     AD = np.minimum(np.abs(D), 1.0)
     S = np.sqrt((1.0 - AD) * (1.0 + AD))
@@ -320,9 +302,9 @@ def nlerp(q0: Array | QuatIn, q1: Array | QuatIn, t: float | Array) -> Quat | Ar
     A = _unit_batch(q0)
     B = _unit_batch(q1)
     T = _as_t(t)
-    B = B * _short_signs(A, B, _dot_batch(A, B))[..., None]
+    B = B * _short_signs(A, B, _inner(A, B))[..., None]
     M = (1.0 - T)[..., None] * A + T[..., None] * B
-    out: Array = M / np.sqrt(_dot_batch(M, M))[..., None]
+    out: Array = M / np.sqrt(_inner(M, M))[..., None]
     return _fix_ends(out, A, B, T)
 
 
@@ -380,9 +362,9 @@ def blend(quats: Array | Sequence[QuatIn], weights: Array | Sequence[float]) -> 
     if not np.all(np.isfinite(W)):
         raise ValueError("blend weights must be finite")
     REF = np.take_along_axis(Q, np.argmax(W, axis=-1)[..., None, None], axis=-2)
-    signs = _short_signs(REF, Q, _dot_batch(Q, REF))
+    signs = _short_signs(REF, Q, _inner(Q, REF))
     M = np.einsum("...n,...ni->...i", W * signs, Q)
-    N = np.sqrt(_dot_batch(M, M))
+    N = np.sqrt(_inner(M, M))
     if not np.all(N > 0.0):
         raise ValueError("blend: the weighted sum is the zero quaternion (weights cancel) in the batch")
     result: Array = M / N[..., None]
@@ -405,7 +387,7 @@ def make_continuous(quats: Array | Sequence[QuatIn]) -> Array:
         raise ValueError(f"expected a track of quaternions of shape (..., n, 4), got {Q.shape}")
     if Q.shape[-2] < 2:
         return Q
-    negative = _dot_batch(Q[..., 1:, :], Q[..., :-1, :]) < 0.0
+    negative = _inner(Q[..., 1:, :], Q[..., :-1, :]) < 0.0
     odd = (np.cumsum(negative, axis=-1) % 2).astype(bool)
     Q[..., 1:, :][odd] *= -1.0
     return Q
@@ -502,7 +484,7 @@ def _slerp_plain_scalar(a: Quat, b: Quat, t: float) -> Quat:
 
 def _slerp_plain_batch(A: Array, B: Array, T: Array) -> Array:
     R = multiply(B, conjugate(A))
-    RV = np.sqrt(_dot_batch(R[..., 1:], R[..., 1:]))
+    RV = np.sqrt(_inner(R[..., 1:], R[..., 1:]))
     has_axis = RV > 0.0
     K = np.where(has_axis[..., None], R[..., 1:] / np.where(has_axis, RV, 1.0)[..., None], [1.0, 0.0, 0.0])
     P = multiply(np.concatenate((np.zeros((*K.shape[:-1], 1)), K), axis=-1), A)
@@ -556,9 +538,9 @@ def squad(
     C = _unit_batch(s0)
     D = _unit_batch(s1)
     T = _as_t(t)
-    B = B * np.where(_dot_batch(A, B) < 0.0, -1.0, 1.0)[..., None]
-    C = C * np.where(_dot_batch(A, C) < 0.0, -1.0, 1.0)[..., None]
-    D = D * np.where(_dot_batch(B, D) < 0.0, -1.0, 1.0)[..., None]
+    B = B * np.where(_inner(A, B) < 0.0, -1.0, 1.0)[..., None]
+    C = C * np.where(_inner(A, C) < 0.0, -1.0, 1.0)[..., None]
+    D = D * np.where(_inner(B, D) < 0.0, -1.0, 1.0)[..., None]
     shape = np.broadcast_shapes(A.shape[:-1], B.shape[:-1], C.shape[:-1], D.shape[:-1], T.shape)
     A, B, C, D = (np.broadcast_to(X, (*shape, 4)) for X in (A, B, C, D))
     T = np.broadcast_to(T, shape)
@@ -628,10 +610,10 @@ def rotate_towards(current: Array | QuatIn, target: Array | QuatIn, max_angle: f
     sign = _short_signs(A, B, R[..., 0])[..., None]
     R = R * sign
     B = B * sign
-    DM = np.sqrt(_dot_batch(B - A, B - A))
-    DP = np.sqrt(_dot_batch(B + A, B + A))
+    DM = np.sqrt(_inner(B - A, B - A))
+    DP = np.sqrt(_inner(B + A, B + A))
     THETA = 4.0 * np.arctan2(np.minimum(DM, DP), np.maximum(DM, DP))
-    RV = np.sqrt(_dot_batch(R[..., 1:], R[..., 1:]))
+    RV = np.sqrt(_inner(R[..., 1:], R[..., 1:]))
     arrive = (THETA <= M) | (RV == 0.0)
     HALF = np.broadcast_to(0.5 * M, arrive.shape)
     S = np.sin(HALF) / np.where(arrive, 1.0, RV)

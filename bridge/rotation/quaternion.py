@@ -20,11 +20,12 @@ from collections.abc import Sequence
 from typing import TypeAlias, overload
 
 import numpy as np
-from numpy.typing import NDArray
 
-Quat: TypeAlias = tuple[float, float, float, float]
-Vec3: TypeAlias = tuple[float, float, float]
-Array: TypeAlias = NDArray[np.float64]
+from bridge.rotation._vec import Array as Array
+from bridge.rotation._vec import Quat as Quat
+from bridge.rotation._vec import Vec3 as Vec3
+from bridge.rotation._vec import as_quats, as_vecs, cross, inner, mul, norm3, norm4, unit4
+
 QuatIn: TypeAlias = Sequence[float]
 
 IDENTITY: Quat = (1.0, 0.0, 0.0, 0.0)
@@ -33,31 +34,9 @@ _sqrt = math.sqrt
 _atan2 = math.atan2
 _sin = math.sin
 _cos = math.cos
-
-
-def _norm4(Q: Array) -> Array:
-    # hypot chain: no under/overflow of the squares (sqrt(einsum) loses tiny components).
-    result: Array = np.hypot(np.hypot(Q[..., 0], Q[..., 1]), np.hypot(Q[..., 2], Q[..., 3]))
-    return result
-
-
-def _norm3(V: Array) -> Array:
-    result: Array = np.hypot(np.hypot(V[..., 0], V[..., 1]), V[..., 2])
-    return result
-
-
-def _batch(q: Array | QuatIn) -> Array:
-    a = np.asarray(q, dtype=np.float64)
-    if a.shape[-1:] != (4,):
-        raise ValueError(f"expected quaternions of shape (..., 4), got {a.shape}")
-    return a
-
-
-def _vec_batch(v: Array | Sequence[float]) -> Array:
-    a = np.asarray(v, dtype=np.float64)
-    if a.shape[-1:] != (3,):
-        raise ValueError(f"expected vectors of shape (..., 3), got {a.shape}")
-    return a
+_batch = as_quats
+_vec_batch = as_vecs
+_multiply_batch = mul
 
 
 @overload
@@ -78,20 +57,6 @@ def multiply(a: Array | QuatIn, b: Array | QuatIn) -> Quat | Array:
             aw * bz + ax * by - ay * bx + az * bw,
         )
     return _multiply_batch(_batch(a), _batch(b))
-
-
-def _multiply_batch(A: Array, B: Array) -> Array:
-    aw, ax, ay, az = A[..., 0], A[..., 1], A[..., 2], A[..., 3]
-    bw, bx, by, bz = B[..., 0], B[..., 1], B[..., 2], B[..., 3]
-    return np.stack(
-        (
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ),
-        axis=-1,
-    )
 
 
 @overload
@@ -116,7 +81,7 @@ def norm(q: Array | QuatIn) -> float | Array:
     if not isinstance(q, np.ndarray):
         w, x, y, z = q
         return math.hypot(w, x, y, z)
-    return _norm4(_batch(q))
+    return norm4(_batch(q))
 
 
 @overload
@@ -129,8 +94,7 @@ def dot(a: Array | QuatIn, b: Array | QuatIn) -> float | Array:
     """4-D dot product; for unit quaternions the cosine of half the relative rotation angle."""
     if not isinstance(a, np.ndarray) and not isinstance(b, np.ndarray):
         return a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3]
-    result: Array = np.einsum("...i,...i->...", *np.broadcast_arrays(_batch(a), _batch(b)))
-    return result
+    return inner(*np.broadcast_arrays(_batch(a), _batch(b)))
 
 
 @overload
@@ -140,13 +104,9 @@ def normalize(q: Array) -> Array: ...
 def normalize(q: Array | QuatIn) -> Quat | Array:
     """``q / |q|``. A zero (or non-finite) quaternion raises ``ValueError``: it is no rotation."""
     if not isinstance(q, np.ndarray):
-        w, x, y, z = q
-        n = math.hypot(w, x, y, z)
-        if not (n > 0.0) or n == math.inf:
-            raise ValueError(f"cannot normalize quaternion {tuple(q)!r} (norm {n})")
-        return (w / n, x / n, y / n, z / n)
+        return unit4(q)
     Q = _batch(q)
-    N = _norm4(Q)
+    N = norm4(Q)
     if not np.all((N > 0.0) & np.isfinite(N)):
         raise ValueError("cannot normalize a zero or non-finite quaternion in the batch")
     result: Array = Q / N[..., None]
@@ -166,10 +126,10 @@ def inverse(q: Array | QuatIn) -> Quat | Array:
             raise ValueError(f"cannot invert quaternion {tuple(q)!r}")
         return (w / n2, -x / n2, -y / n2, -z / n2)
     Q = _batch(q)
-    n2 = np.einsum("...i,...i->...", Q, Q)
-    if not np.all(n2 > 0.0):
+    N2 = inner(Q, Q)
+    if not np.all(N2 > 0.0):
         raise ValueError("cannot invert a zero quaternion in the batch")
-    result: Array = conjugate(Q) / n2[..., None]
+    result: Array = conjugate(Q) / N2[..., None]
     return result
 
 
@@ -224,7 +184,7 @@ def exp(q: Array | QuatIn) -> Quat | Array:
 
 def _exp_batch(Q: Array) -> Array:
     V = Q[..., 1:]
-    R = _norm3(V)
+    R = norm3(V)
     EW = np.exp(Q[..., 0])
     safe = np.where(R > 1e-300, R, 1.0)
     S = EW * np.where(R > 1e-300, np.sin(safe) / safe, 1.0)
@@ -258,7 +218,7 @@ def log(q: Array | QuatIn) -> Quat | Array:
 
 def _log_batch(Q: Array) -> Array:
     V = Q[..., 1:]
-    R = _norm3(V)
+    R = norm3(V)
     N = np.hypot(Q[..., 0], R)
     if not np.all(N > 0.0):
         raise ValueError("log of the zero quaternion is undefined")
@@ -298,7 +258,7 @@ def power(q: Array | QuatIn, a: float | Array) -> Quat | Array:
 
 def _power_batch(Q: Array, A: Array) -> Array:
     V = Q[..., 1:]
-    R = _norm3(V)
+    R = norm3(V)
     N = np.hypot(Q[..., 0], R)
     if not np.all(N > 0.0):
         raise ValueError("power of the zero quaternion is undefined")
@@ -348,21 +308,19 @@ def rotate(q: Array | QuatIn, v: Array | Sequence[float]) -> Vec3 | Array:
     return _rotate_batch(_batch(q), _vec_batch(v))
 
 
-def _cross(a: Array, b: Array) -> Array:
-    # np.cross is slow on small batches; this is the same product, broadcasting.
-    ax, ay, az = a[..., 0], a[..., 1], a[..., 2]
-    bx, by, bz = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack((ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx), axis=-1)
-
-
 def _rotate_batch(Q: Array, P: Array) -> Array:
+    N2 = inner(Q, Q)[..., None]
+    if not np.all((N2 > 1e-200) & (N2 < 1e200)):
+        # as on the scalar path: |q|^2 under- or overflows, so rescale those q first
+        N = norm4(Q)
+        if not np.all((N > 0.0) & np.isfinite(N)):
+            raise ValueError("cannot rotate by the zero quaternion")
+        Q = np.where(((N2 > 1e-200) & (N2 < 1e200)), Q, Q / N[..., None])
+        N2 = inner(Q, Q)[..., None]
     W = Q[..., 0:1]
     U = Q[..., 1:]
-    N2 = np.einsum("...i,...i->...", Q, Q)[..., None]
-    if not np.all(N2 > 0.0):
-        raise ValueError("cannot rotate by the zero quaternion")
-    C = _cross(U, P)
-    D = _cross(U, C)
+    C = cross(U, P)
+    D = cross(U, C)
     result: Array = P + (2.0 / N2) * (W * C + D)
     return result
 

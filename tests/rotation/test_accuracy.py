@@ -1,8 +1,10 @@
 """Accuracy of slerp, power and rotate_towards against a 50-digit mpmath reference.
 
-The reference (as in the project's reference notes): normalize in high precision, Gortler's cn of
-``q1 q0^-1``, ``Omega = 2 atan2(|b - a|, |b + a|)``, sine weights. The metric is the rotation angle between
-our result and the reference rounded to double (``quaternion.angle_between``). Cases: relative rotation
+The reference slerp is Gortler's form itself in high precision: normalize, ``r = cn(q1 q0^-1)``,
+``r**t q0`` with ``r**t = (cos(t theta), sin(t theta) k)`` (``theta = atan2(|r_v|, r_w)``); a second
+reference, the sine-weight form ``Omega = 2 atan2(|b - a|, |b + a|)``, must agree with it to 1e-40. The
+metric is the rotation angle between our (double) result and the unrounded reference, computed in mpmath
+(so it depends on nothing under test). Cases: relative rotation
 angles from 1e-12 rad to pi, sign-flipped partners, antipodal pairs (``q1 = -q0``: stay put) and inputs
 whose norm is off by 1e-6.
 """
@@ -78,7 +80,23 @@ def _mp_short_pair(q0: Sequence[float], q1: Sequence[float]) -> tuple[MPQ, MPQ]:
     return a, b
 
 
+def _mp_pow_unit(r: MPQ, t: mp.mpf) -> MPQ:
+    rv = mp.sqrt(r[1] ** 2 + r[2] ** 2 + r[3] ** 2)
+    theta = mp.atan2(rv, r[0])
+    if rv == 0:  # r = +1 (r = -1 cannot occur after cn)
+        return [mp.mpf(1), mp.mpf(0), mp.mpf(0), mp.mpf(0)]
+    s = mp.sin(t * theta) / rv
+    return [mp.cos(t * theta), s * r[1], s * r[2], s * r[3]]
+
+
 def mp_slerp(q0: Sequence[float], q1: Sequence[float], t: float) -> MPQ:
+    """Gortler: ``(cn(q1 q0^-1))**t q0`` on the normalized inputs."""
+    a, b = _mp_short_pair(q0, q1)
+    return _mp_mul(_mp_pow_unit(_mp_mul(b, _mp_conj(a)), mp.mpf(t)), a)
+
+
+def mp_slerp_sines(q0: Sequence[float], q1: Sequence[float], t: float) -> MPQ:
+    """The same curve in the sine-weight form (cross-check of the reference)."""
     a, b = _mp_short_pair(q0, q1)
     dm = _mp_norm([y - x for x, y in zip(a, b, strict=True)])
     dp = _mp_norm([y + x for x, y in zip(a, b, strict=True)])
@@ -127,6 +145,15 @@ def mp_angle(q0: Sequence[float], q1: Sequence[float]) -> float:
 
 def _f(q: MPQ) -> Quat:
     return (float(q[0]), float(q[1]), float(q[2]), float(q[3]))
+
+
+def err(ours: Sequence[float], ref: MPQ) -> float:
+    """Rotation angle (rad) between our double result and the unrounded reference, in mpmath."""
+    a = _mp_unit(_mp(ours))
+    b = _mp_unit(ref)
+    dm = _mp_norm([y - x for x, y in zip(a, b, strict=True)])
+    dp = _mp_norm([y + x for x, y in zip(a, b, strict=True)])
+    return float(4 * mp.atan2(min(dm, dp), max(dm, dp)))
 
 
 # --------------------------------------------------------------------------------------------------
@@ -203,16 +230,31 @@ def _worst(errors: list[float]) -> float:
 # slerp
 
 
+def test_the_two_references_agree() -> None:
+    for _name, q0, q1 in PAIRS:
+        for t in TS:
+            a = mp_slerp(q0, q1, t)
+            b = mp_slerp_sines(q0, q1, t)
+            assert max(abs(x - y) for x, y in zip(a, b, strict=True)) < mp.mpf(10) ** -40
+
+
+def test_the_metric_can_see_an_error_of_1e_14() -> None:
+    q = normalize((0.3, -0.2, 0.9, 0.1))
+    bad = multiply(_axis_angle((0.0, 0.0, 1.0), 2e-14), q)
+    assert 1.9e-14 < err(bad, _mp(q)) < 2.1e-14
+    assert err((-q[0], -q[1], -q[2], -q[3]), _mp(q)) == 0.0
+
+
 @pytest.mark.parametrize(("name", "q0", "q1"), PAIRS, ids=IDS)
 def test_slerp_scalar_matches_reference(name: str, q0: Quat, q1: Quat) -> None:
-    errs = [angle_between(slerp(q0, q1, t), _f(mp_slerp(q0, q1, t))) for t in TS]
+    errs = [err(slerp(q0, q1, t), mp_slerp(q0, q1, t)) for t in TS]
     assert _worst(errs) <= TOL, (name, errs)
 
 
 @pytest.mark.parametrize(("name", "q0", "q1"), PAIRS, ids=IDS)
 def test_slerp_batch_one_pair_matches_reference(name: str, q0: Quat, q1: Quat) -> None:
     out = slerp(np.array(q0), np.array(q1), np.array(TS))
-    errs = [angle_between(tuple(out[i]), _f(mp_slerp(q0, q1, t))) for i, t in enumerate(TS)]
+    errs = [err(out[i].tolist(), mp_slerp(q0, q1, t)) for i, t in enumerate(TS)]
     assert _worst(errs) <= TOL, (name, errs)
 
 
@@ -221,7 +263,7 @@ def test_slerp_batch_many_pairs_matches_reference() -> None:
     Q1 = np.array([p[2] for p in PAIRS for _ in TS])
     T = np.array([t for _ in PAIRS for t in TS])
     out = slerp(Q0, Q1, T)
-    errs = [angle_between(tuple(out[i]), _f(mp_slerp(Q0[i], Q1[i], T[i]))) for i in range(len(T))]
+    errs = [err(out[i].tolist(), mp_slerp(Q0[i], Q1[i], T[i])) for i in range(len(T))]
     assert _worst(errs) <= TOL
 
 
@@ -257,17 +299,17 @@ def test_antipodal_and_equal_stay_put(name: str, q0: Quat, q1: Quat) -> None:
 @pytest.mark.parametrize(("name", "q0", "q1"), PAIRS, ids=IDS)
 def test_power_of_cn_relative_rotation_matches_reference(name: str, q0: Quat, q1: Quat) -> None:
     r = canonical(multiply(q1, inverse(q0)))
-    errs = [angle_between(power(r, t), _f(mp_power(r, t))) for t in TS]
+    errs = [err(power(r, t), mp_power(r, t)) for t in TS]
     assert _worst(errs) <= TOL, (name, errs)
     R = power(np.array([r] * len(TS)), np.array(TS))
-    errs = [angle_between(tuple(R[i]), _f(mp_power(r, t))) for i, t in enumerate(TS)]
+    errs = [err(R[i].tolist(), mp_power(r, t)) for i, t in enumerate(TS)]
     assert _worst(errs) <= TOL, (name, errs)
 
 
 @pytest.mark.parametrize(("name", "q0", "q1"), PAIRS, ids=IDS)
 def test_gortler_form_with_power_matches_reference_slerp(name: str, q0: Quat, q1: Quat) -> None:
     r = canonical(multiply(q1, inverse(q0)))
-    errs = [angle_between(multiply(power(r, t), q0), _f(mp_slerp(q0, q1, t))) for t in TS]
+    errs = [err(multiply(power(r, t), q0), mp_slerp(q0, q1, t)) for t in TS]
     assert _worst(errs) <= TOL, (name, errs)
 
 
@@ -283,10 +325,10 @@ def _max_angles(q0: Quat, q1: Quat) -> list[float]:
 @pytest.mark.parametrize(("name", "q0", "q1"), PAIRS, ids=IDS)
 def test_rotate_towards_matches_reference(name: str, q0: Quat, q1: Quat) -> None:
     ms = _max_angles(q0, q1)
-    errs = [angle_between(rotate_towards(q0, q1, m), _f(mp_rotate_towards(q0, q1, m))) for m in ms]
+    errs = [err(rotate_towards(q0, q1, m), mp_rotate_towards(q0, q1, m)) for m in ms]
     assert _worst(errs) <= TOL, (name, errs)
     out = rotate_towards(np.array([q0] * len(ms)), np.array(q1), np.array(ms))
-    errs = [angle_between(tuple(out[i]), _f(mp_rotate_towards(q0, q1, m))) for i, m in enumerate(ms)]
+    errs = [err(out[i].tolist(), mp_rotate_towards(q0, q1, m)) for i, m in enumerate(ms)]
     assert _worst(errs) <= TOL, (name, errs)
 
 

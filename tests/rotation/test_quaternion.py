@@ -320,3 +320,20 @@ def test_normalize_rejects_non_finite() -> None:
         qt.normalize((math.nan, 0.0, 0.0, 0.0))
     with pytest.raises(ValueError, match="zero or non-finite"):
         qt.normalize(np.array([[1.0, 0.0, 0.0, math.nan]]))
+
+
+def test_rotate_by_tiny_and_huge_quaternions_on_both_paths() -> None:
+    # |q|^2 under- or overflows: the rotation of q / |q| all the same, scalar and batch alike
+    v = (0.3, 0.2, 0.1)
+    base = (1.0, 2.0, 0.0, 0.1)
+    expected = qt.rotate(base, v)
+    for scale in (1e-200, 1e-250, 1e200, 1e300):
+        q = tuple(scale * c for c in base)
+        assert qt.rotate(q, v) == pytest.approx(expected, abs=1e-15)
+        batch = qt.rotate(np.array([q, base]), np.array(v))
+        assert batch[0].tolist() == pytest.approx(expected, abs=1e-15)
+        assert batch[1].tolist() == list(expected)
+    with pytest.raises(ValueError, match="cannot rotate by the zero quaternion"):
+        qt.rotate(np.zeros((2, 4)), np.array(v))
+    with pytest.raises(ValueError, match="cannot rotate by the zero quaternion"):
+        qt.rotate(np.array([[math.inf, 0.0, 0.0, 0.0]]), np.array(v))
