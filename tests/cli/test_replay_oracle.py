@@ -231,3 +231,93 @@ def test_unwrapped_pan_equals_wrapped_modulo_360(tmp_path: Path, capsys: pytest.
     np.testing.assert_allclose(np.mod(unwrapped[:, 5] - wrapped[:, 5] + 180, 360) - 180, 0.0, atol=1e-9)
     assert np.abs(np.diff(unwrapped[:, 5])).max() < 180.0 / 25
     assert unwrapped[:, 5].max() > 360.0  # keeps turning the same way: 0, -80, 20, 120, 220, ...
+
+
+def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return np.array(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ]
+    )
+
+
+def _qconj(q: np.ndarray) -> np.ndarray:
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def _qlog_vec(q: np.ndarray) -> np.ndarray:
+    """Vector part of log(q) for a unit q: half the rotation vector (scipy picks the short way)."""
+    if q[0] < 0:
+        q = -q
+    return np.asarray(Rotation.from_quat(q, scalar_first=True).as_rotvec() / 2.0)
+
+
+def _qexp_vec(v: np.ndarray) -> np.ndarray:
+    return np.asarray(Rotation.from_rotvec(2.0 * v).as_quat(scalar_first=True))
+
+
+def _plain_slerp(a: np.ndarray, b: np.ndarray, h: float) -> np.ndarray:
+    """(b a^-1)**h a with no sign choice (squad's inner slerps)."""
+    r = _qmul(b, _qconj(a))
+    rv = float(np.linalg.norm(r[1:]))
+    theta = math.atan2(rv, float(r[0]))
+    k = r[1:] / rv if rv > 0 else np.array([1.0, 0.0, 0.0])
+    return _qmul(np.concatenate(([math.cos(h * theta)], math.sin(h * theta) * k)), a)
+
+
+def test_nlerp_and_squad_against_independent_formulas(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    spec = [
+        (0.0, 0, 0),
+        (1.5, 45, 10),
+        (3.0, 90, 25),
+        (4.0, 150, 5),
+        (5.0, -150, -10),
+        (6.5, -60, 0),
+        (8.0, 0, 0),
+    ]
+    keys = write_tour(tmp_path / "s.csv", [(t, {"pan_deg": p, "tilt_deg": k}) for t, p, k in spec])
+    times = np.array([t for t, _ in keys])
+    raw = np.array([q for _, q in keys])
+    rate = 10.0
+    grid = np.array(oracle_times(0.0, 8.0, rate))
+    seg = np.minimum(np.searchsorted(times, grid, side="right") - 1, len(times) - 2)
+    alpha = (grid - times[seg]) / (times[seg + 1] - times[seg])
+
+    # nlerp: normalize((1 - a) q_i + a cn(q_i+1)), each segment from the key as written
+    rows = run_dry(tmp_path / "s.csv", "10", capsys, "--interp", "nlerp")
+    for r, i, a in zip(rows, seg, alpha, strict=True):
+        q0, q1 = raw[i], raw[i + 1]
+        q1 = q1 if np.dot(q0, q1) >= 0 else -q1
+        m = (1 - a) * q0 + a * q1
+        np.testing.assert_allclose(r[1:5], m / np.linalg.norm(m), rtol=0, atol=1e-15)
+
+    # squad: keys made sign-continuous, controls s_i = q_i exp(-(h_i L- + h_i-1 L+) / (2 (h_i-1 + h_i))),
+    # L+- = log(q_i^-1 q_i+-1), s_0 = q_0, s_n-1 = q_n-1; squad = slerp(slerp(q_i, q_i+1, a),
+    # slerp(s_i, s_i+1, a), 2a(1-a)) with plain slerps
+    cont = raw.copy()
+    for i in range(1, len(cont)):
+        if np.dot(cont[i], cont[i - 1]) < 0:
+            cont[i] = -cont[i]
+    ctrl = cont.copy()
+    h = np.diff(times)
+    for i in range(1, len(cont) - 1):
+        inv = _qconj(cont[i])
+        lp = _qlog_vec(_qmul(inv, cont[i + 1]))
+        lm = _qlog_vec(_qmul(inv, cont[i - 1]))
+        ctrl[i] = _qmul(cont[i], _qexp_vec(-(h[i] * lm + h[i - 1] * lp) / (2 * (h[i - 1] + h[i]))))
+    rows = run_dry(tmp_path / "s.csv", "10", capsys, "--interp", "squad")
+    for r, i, a in zip(rows, seg, alpha, strict=True):
+        a = float(a)
+        expect = _plain_slerp(
+            _plain_slerp(cont[i], cont[i + 1], a), _plain_slerp(ctrl[i], ctrl[i + 1], a), 2 * a * (1 - a)
+        )
+        np.testing.assert_allclose(r[1:5], expect, rtol=0, atol=5e-15)
+    q = rows[:, 1:5]
+    assert np.all(np.einsum("ij,ij->i", q[1:], q[:-1]) > 0.99)  # sign-continuous
