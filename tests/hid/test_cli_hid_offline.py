@@ -248,3 +248,63 @@ def test_console_command_end_to_end(tmp_path: Path) -> None:
     assert proc.returncode == 2
     assert proc.stdout == ""
     assert proc.stderr == "bridge: error: report 1 (02 00): report ID 0x02 is 8 bytes, got only 2\n"
+
+
+def _lines(out: str) -> list[dict[str, object]]:
+    return [json.loads(line) for line in out.splitlines()]
+
+
+def test_decode_contract_edges(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    mi = str(DATA / "xiaomi_mi_dongle_wireless_mouse_2717_003b.txt")
+    code, out, _ = run(capsys, "decode", "--descriptor", mi, "01 05 ff 02", "02 fd 5f 00")
+    assert code == 0
+    assert _lines(out) == [
+        {"report_id": 1, "dx": 0, "dy": 0, "wheel": -1, "hwheel": 2, "buttons": [1, 3]},
+        {"report_id": 2, "dx": -3, "dy": 5, "wheel": 0, "hwheel": 0, "buttons": []},
+    ]
+    # a report longer than described (hidraw passes on what the device sent): the extra bytes are ignored
+    code, out, _ = run(capsys, "decode", "--descriptor", PLOOPY, "01 02 03 04 05 00 00 00")
+    assert _lines(out) == [{"report_id": None, "dx": 2, "dy": 3, "wheel": 4, "hwheel": 5, "buttons": [1]}]
+    # report ID 0 is never a report ID
+    code, out, err = run(capsys, "decode", "--descriptor", C534, "00 01 00 00 00 00 00 00")
+    assert (code, out) == (2, "")
+    assert err == (
+        "bridge: error: report 1 (00 01 00 00 00 00 00 00): unknown report ID 0x00 "
+        "(the descriptor describes input report IDs 0x02)\n"
+    )
+    # vendor-page bits of a descriptor no quirk knows are not buttons; the SlimBlade's own bytes are known
+    slim = Path(SLIM).read_text()
+    unknown = tmp_path / "slimblade_like.txt"
+    unknown.write_text(slim + "0x00,\n")
+    code, out, _ = run(capsys, "decode", "--descriptor", str(unknown), "01 00 00 00 03")
+    assert _lines(out) == [{"report_id": None, "dx": 0, "dy": 0, "wheel": 0, "hwheel": 0, "buttons": [1]}]
+    code, out, _ = run(capsys, "decode", "--descriptor", SLIM, "01 00 00 00 03")
+    assert _lines(out) == [
+        {"report_id": None, "dx": 0, "dy": 0, "wheel": 0, "hwheel": 0, "buttons": [1, 3, 4]}
+    ]
+
+
+def test_descriptor_as_hid_recorder_file_and_as_binary(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    ms = DATA / "microsoft_2_4ghz_transceiver_v9_045e_07a5.txt"
+    from bridge.hid.descriptor_file import read_descriptor_file
+
+    data = read_descriptor_file(ms)
+    rec = tmp_path / "ms.hid"
+    rec.write_text(
+        "# Microsoft Microsoft® 2.4GHz Transceiver v9.0\n# 0x05, 0x01, // Usage Page (Generic Desktop) 0\n"
+        f"R: {len(data)} {data.hex(' ')}\nN: Microsoft Microsoft® 2.4GHz Transceiver v9.0\nI: 3 045e 07a5\n"
+        "E: 000000.000000 10 1a 01 fd ff 05 00 ff ff 00 00\n"
+    )
+    binary = tmp_path / "report_descriptor"
+    binary.write_bytes(data)
+    for path in (rec, binary):
+        code, out, _ = run(
+            capsys, "decode", "--descriptor", str(path), "1a 01 fd ff 05 00 ff ff 00 00", "1f 02 00"
+        )
+        assert code == 0
+        assert _lines(out) == [
+            {"report_id": 26, "dx": -3, "dy": 5, "wheel": -1, "hwheel": 0, "buttons": [1]},
+            {"report_id": 31, "dx": 0, "dy": 0, "wheel": 0, "hwheel": 2, "buttons": []},
+        ]
