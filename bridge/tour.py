@@ -34,11 +34,27 @@ class Samples:
     tilt: Array
 
 
+MAX_SAMPLES = 20_000_000
+"""Refuse grids longer than this (about 1.5 GB of CSV): a mistyped rate, not a tour."""
+
+
+class TooManySamplesError(ValueError):
+    """The grid would have more than :data:`MAX_SAMPLES` samples."""
+
+
 def sample_times(t0: float, t_last: float, rate_hz: float) -> Array:
-    """``t0 + k / rate_hz`` for every integer ``k >= 0`` with ``t <= t_last`` (computed exactly so)."""
+    """``t0 + k / rate_hz`` for every integer ``k >= 0`` with ``t <= t_last`` (computed exactly so).
+
+    More than :data:`MAX_SAMPLES` samples raise :class:`TooManySamplesError`.
+    """
     if not (rate_hz > 0.0 and math.isfinite(rate_hz)):
         raise ValueError(f"rate must be a positive finite number, got {rate_hz}")
-    n = max(0, math.floor((t_last - t0) * rate_hz))
+    estimate = (t_last - t0) * rate_hz
+    if not estimate < MAX_SAMPLES:
+        raise TooManySamplesError(
+            f"{rate_hz:g} Hz over {t_last - t0:g} s is {estimate:.3g} samples, more than {MAX_SAMPLES:,}"
+        )
+    n = max(0, math.floor(estimate))
     while t0 + (n + 1) / rate_hz <= t_last:
         n += 1
     while n > 0 and t0 + n / rate_hz > t_last:

@@ -103,10 +103,13 @@ def _run(args: argparse.Namespace) -> int:
         raise InputError(PLOT_INSTALL_HINT)
 
     from bridge.keyframes import load_keyframes
-    from bridge.tour import sample
+    from bridge.tour import TooManySamplesError, sample
 
     keyframes = load_keyframes(args.file)
-    samples = sample(keyframes, args.rate, args.interp, unwrap=args.unwrap_pan)
+    try:
+        samples = sample(keyframes, args.rate, args.interp, unwrap=args.unwrap_pan)
+    except TooManySamplesError as exc:
+        raise InputError(f"--rate: {exc}; lower the rate") from None
     log.info(
         "%s: %d keyframes, %d samples at %g Hz (%s)",
         args.file,

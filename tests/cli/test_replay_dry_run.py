@@ -175,6 +175,19 @@ def test_bad_rate_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:
     assert "must be a positive number of Hz" in capsys.readouterr().err
 
 
+def test_a_rate_giving_too_many_samples_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out_csv = tmp_path / "out.csv"
+    code, out, err = run(["replay", str(SURVEY), "--dry-run", "--rate", "1e7", "-o", str(out_csv)], capsys)
+    assert code == 2
+    assert out == ""
+    assert err == (
+        "bridge: error: --rate: 1e+07 Hz over 8 s is 8e+07 samples, more than 20,000,000; lower the rate\n"
+    )
+    assert not out_csv.exists()
+
+
 def test_plot_without_matplotlib_says_how_to_install(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:

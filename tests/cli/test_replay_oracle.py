@@ -247,7 +247,7 @@ def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def _qconj(q: np.ndarray) -> np.ndarray:
-    return q * np.array([1.0, -1.0, -1.0, -1.0])
+    return np.array([q[0], -q[1], -q[2], -q[3]])
 
 
 def _qlog_vec(q: np.ndarray) -> np.ndarray:
