@@ -70,6 +70,12 @@ def _unit(q: tuple[float, float, float, float], where: str) -> Quat:
     return (w / n, x / n, y / n, z / n)
 
 
+def _short(x: float) -> str:
+    """Shortest round-trip text of ``x``, without a trailing ``.0`` (``1.0000001``, ``0.5``, ``3``)."""
+    text = repr(x)
+    return text[:-2] if text.endswith(".0") else text
+
+
 class _Builder:
     def __init__(self, source: str) -> None:
         self.source = source
@@ -80,7 +86,7 @@ class _Builder:
         where = f"{self.source}:{lineno}"
         if self.times and not t > self.times[-1]:
             raise InputError(
-                f"{where}: time {t:g} does not increase (previous keyframe at {self.times[-1]:g})"
+                f"{where}: time {_short(t)} does not increase (previous keyframe at {_short(self.times[-1])})"
             )
         self.times.append(t)
         self.quats.append(q)

@@ -61,6 +61,10 @@ def test_jsonl_both_forms_mixed() -> None:
             "t,pan_deg,tilt_deg\n1,1,2\n0.5,3,4\n",
             "tour.csv:3: time 0.5 does not increase (previous keyframe at 1)",
         ),
+        (
+            "t,pan_deg,tilt_deg\n1.0000001,1,2\n1.00000010,3,4\n",
+            "tour.csv:3: time 1.0000001 does not increase (previous keyframe at 1.0000001)",
+        ),
         ("t,pan_deg,tilt_deg\n", "tour.csv: no keyframes"),
         ("", "tour.csv: empty file (expected a header t,qw,qx,qy,qz or t,pan_deg,tilt_deg)"),
         ("t,a,b\n0,1,2\n", "tour.csv:1: header must be t,qw,qx,qy,qz or t,pan_deg,tilt_deg, got t,a,b"),
