@@ -183,6 +183,7 @@ class ReportLayout:
     buttons: ButtonPlan
     plan: DecodePlan  # the same, flattened for decode()
     button_mask: int = 0  # bit n-1 set for every button n this report carries
+    absolute_axes: tuple[str, ...] = ()  # roles of axes the descriptor declares absolute (not relative)
 
     def axis(self, role: str) -> LayoutField | None:
         for f in self.fields:
@@ -504,6 +505,7 @@ def build_pointer_layout(
             buttons=button_plan,
             plan=_decode_plan(rid, length, axes, button_plan),
             button_mask=mask,
+            absolute_axes=tuple(lf.role for lf in fields if lf.role != "button" and not lf.relative),
         )
 
     other = {

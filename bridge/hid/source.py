@@ -274,6 +274,7 @@ class HidrawSource:
         # whose longer-than-described reports must not be mistaken for two.
         self._stream_reads = stream_reads if stream_reads is not None else "UMOCKDEV_DIR" in os.environ
         self._warned_length: set[bytes] = set()
+        self._absolute_last: dict[str, int] = {}
         self._dev: HidDevice | None = None
         self._info: DeviceInfo | None = None
         self._layout: PointerLayout | None = None
@@ -334,6 +335,7 @@ class HidrawSource:
             dev.close()
             raise DeviceOpenError(f"{info.describe()}: {exc}") from None
         self._dev, self._info, self._layout, self._descriptor = dev, info, layout, descriptor
+        self._absolute_last.clear()
         self._backoff.reset()
         log.info("reading %s", info.describe())
 
@@ -501,7 +503,21 @@ class HidrawSource:
                     len(chunk),
                     rl.length,
                 )
+            if rl.absolute_axes:
+                ev = self._relative(ev, rl.absolute_axes)
             acc.add(ev, rep.t, rl.button_mask)
+
+    def _relative(self, ev: PointerEvent, absolute: tuple[str, ...]) -> PointerEvent:
+        """Absolute axes (a tablet-like "mouse") as the change since the previous report: the loop sums
+        motion, and summing positions would run away. The first report after an open moves nothing."""
+        values = {"x": ev.dx, "y": ev.dy, "wheel": ev.wheel, "hwheel": ev.hwheel}
+        for role in absolute:
+            last = self._absolute_last.get(role)
+            self._absolute_last[role] = values[role]
+            values[role] = 0 if last is None else values[role] - last
+        return PointerEvent(
+            ev.report_id, values["x"], values["y"], values["wheel"], values["hwheel"], ev.buttons
+        )
 
 
 def split_reports(layout: PointerLayout, data: bytes) -> list[bytes]:

@@ -176,3 +176,22 @@ def test_umockdev_stream_reads_are_split() -> None:
     backend.schedule(path, 0.001, report + report)
     clock.advance(0.01)
     assert (src.drain().dx, src.drain().reports) == (6, 0)
+
+
+def test_absolute_axes_become_changes_since_the_previous_report() -> None:
+    # A tablet-like Mouse collection: absolute 16-bit X/Y 0..32767 (as QEMU's USB tablet declares them).
+    tablet = bytes.fromhex(
+        "05010902a1010901a100050919012903150025019503750181029501750581030501093009311500"
+        "26ff7f350046ff7f7510950281020938158125 7f750895018106c0c0".replace(" ", "")
+    )
+    clock = FakeClock()
+    backend = FakeHidBackend(clock)
+    path = backend.add_device(FakeDeviceSpec(tablet, 0x0627, 0x0001))
+    src = HidrawSource(parse_selector("0627:0001"), backend, clock, stream_reads=False)
+    src.open()
+    assert src.layout is not None and src.layout.reports[None].absolute_axes == ("x", "y")
+    backend.schedule(path, 0.001, bytes.fromhex("00 00 10 00 20 00"))  # at (4096, 8192): no motion yet
+    backend.schedule(path, 0.002, bytes.fromhex("00 10 10 f0 1f 01"))  # (4112, 8176), wheel +1
+    clock.advance(0.01)
+    batch = src.drain()
+    assert (batch.dx, batch.dy, batch.wheel, batch.reports) == (16, -16, 1, 2)
