@@ -18,6 +18,8 @@ against:
   change take that last page (the kernel's ``hid_concatenate_last_usage_page``).
 - Usage Minimum/Maximum ranges are kept as runs, never expanded, so a 0..0xFFFF keyboard array costs
   nothing.
+- In a descriptor that uses Report IDs, main items declared before the first one belong to report
+  ID 0 (their reports start with 0x00), as in Linux; an explicit Report ID 0 is an error.
 - Bit offsets are counted per (report type, report ID) over the whole descriptor, so a report whose items
   are spread over several collections gets consecutive offsets. :attr:`MainField.bit_offset` does NOT
   include the report ID byte; :mod:`bridge.hid.layout` adds it.
@@ -25,6 +27,7 @@ against:
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -454,7 +457,9 @@ def parse_descriptor(data: bytes) -> ReportDescriptor:
         c = collections[open_stack[-1]]
         raise DescriptorError(f"Collection is never closed (descriptor ends at byte {len(data)})", c.offset)
     if numbered and first_unnumbered_main is not None:
-        raise DescriptorError(
-            "main item before any Report ID, in a descriptor that uses them", first_unnumbered_main
-        )
+        # Items before the first Report ID of a descriptor that uses them belong to report ID 0, whose
+        # reports then start with a 0x00 byte: what Linux does (hid_register_report with id 0), so a
+        # device that declares, e.g., a feature before its first Report ID still works.
+        fields = [dataclasses.replace(f, report_id=0) if f.report_id is None else f for f in fields]
+        report_bits = {(k, 0 if rid is None else rid): bits for (k, rid), bits in report_bits.items()}
     return ReportDescriptor(tuple(collections), tuple(fields), numbered, len(data), report_bits)

@@ -173,10 +173,6 @@ def test_unit_exponent_nibble_is_signed() -> None:
         ),
         ("05 01 c0", "byte 2: End Collection without an open Collection"),
         ("05 01 09 02 a1 01 85 00 c0", "byte 6: Report ID 0 is invalid (must be 1..255)"),
-        (
-            "05 01 09 02 a1 01 75 08 95 01 81 02 85 01 81 02 c0",
-            "byte 10: main item before any Report ID, in a descriptor that uses them",
-        ),
         ("05 01 a1 01 29 05 c0", "byte 4: Usage Maximum without Usage Minimum"),
         ("05 01 a1 01 19 05 29 01 c0", "byte 6: Usage Maximum 0x10001 below Usage Minimum 0x10005"),
         ("05 01 a1 01 76 01 01 95 01 81 02 c0", "byte 9: Report Size 257 exceeds 256 bits"),
@@ -232,3 +228,14 @@ def test_unknown_main_items_and_reserved_types_are_ignored_like_linux() -> None:
     assert shape(padded) == shape(mouse) == [(0, 8, 1, 6, ((0x010030, 0x010030),))]
     # like any main item, an unknown one ends the local state: a Usage before it is dropped
     assert shape(mouse.replace("81 06", "f0 81 06")) == [(0, 8, 1, 6, ())]
+
+
+def test_items_before_the_first_report_id_are_report_id_0_like_linux() -> None:
+    rd = parse_descriptor(h("05 01 09 02 a1 01 75 08 95 01 09 30 81 06 85 01 09 31 81 06 c0"))
+    assert rd.numbered
+    assert [(f.report_id, f.usages) for f in rd.fields] == [
+        (0, ((0x010030, 0x010030),)),
+        (1, ((0x010031, 0x010031),)),
+    ]
+    assert rd.report_ids(ReportKind.INPUT) == [0, 1]
+    assert rd.report_length(ReportKind.INPUT, 0) == 2
