@@ -240,14 +240,14 @@ def part_overhead(tmp: Path, rounds: int, per_round: int) -> None:
     )
     print(
         f"{'transaction':22} {'A med':>7} {'A p99':>7} {'B med':>7} {'B p99':>7} "
-        f"{'A-B med':>7} {'A-B p99':>7}  per-round A-B median [min, max] (us)"
+        f"{'A-B med':>7} {'A-B p99':>7}  per-round A-B median [min, max] {'A max':>7} {'B max':>7} (us)"
     )
     for name, (ta, tb, diffs) in results.items():
         print(
             f"{name:22} {us(statistics.median(ta))} {us(pct(ta, 0.99))} {us(statistics.median(tb))} "
             f"{us(pct(tb, 0.99))} {us(statistics.median(ta) - statistics.median(tb))} "
             f"{us(pct(ta, 0.99) - pct(tb, 0.99))}  {us(statistics.median(diffs))} "
-            f"[{us(min(diffs))}, {us(max(diffs))}]"
+            f"[{us(min(diffs))}, {us(max(diffs))}]        {us(max(ta))} {us(max(tb))}"
         )
     print(f"(n = {n} per cell; simulator CPU while idle: {idle_cpu * 100:.2f} % of a core)")
 
