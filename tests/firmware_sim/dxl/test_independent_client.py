@@ -590,3 +590,71 @@ def test_return_delay_time_with_wire_timing(start_sim: SimFactory) -> None:
             assert elapsed >= (len(ping) + len(reply.raw)) * t_byte + rdt * 2e-6
     finally:
         h.close()
+
+
+# ---------------------------------------------------------------------------------------------------
+# Protocol 1.0 (e-manual protocol1.md, ax/ax-12a.md), an AX-12A next to an X-series servo
+
+
+def p1_packet(packet_id: int, inst_or_err: int, params: bytes = b"") -> bytes:
+    """FF FF ID LEN INST/ERR P... CHK, LEN = params + 2, CHK = ~(ID + LEN + INST + sum P) & 0xFF."""
+    body = bytes((packet_id, len(params) + 2, inst_or_err)) + params
+    return b"\xff\xff" + body + bytes(((~sum(body)) & 0xFF,))
+
+
+def test_the_protocol_1_client_reproduces_the_e_manual_examples() -> None:
+    assert p1_packet(1, PING).hex(" ") == "ff ff 01 02 01 fb"
+    assert p1_packet(1, 0).hex(" ") == "ff ff 01 02 00 fc"
+    assert p1_packet(1, READ, b"\x2b\x01").hex(" ") == "ff ff 01 04 02 2b 01 cc"  # read temperature
+    assert p1_packet(1, 0, b"\x20").hex(" ") == "ff ff 01 03 00 20 db"
+
+
+def test_an_ax_12a_speaks_protocol_1_and_ignores_protocol_2(start_sim: SimFactory) -> None:
+    bus = Bus.create([1, 2], "AX-12A", models_of={2: "XL430-W250"}, baud=1_000_000)
+    sim = start_sim(bus, clock=clock_from_zero())
+    h = Client(str(sim.path), baud=1_000_000)
+    try:
+        h.send(p1_packet(1, PING))
+        assert h.read_exact(6) == p1_packet(1, 0)
+        assert h.silent()
+        h.send(instruction(1, PING))  # Protocol 2.0 to the AX-12A: nothing
+        assert h.silent()
+        h.send(instruction(2, PING))  # the X-series servo on the same bus answers 2.0
+        assert h.receive().raw == status(2, 0, ping_params(XL430, rig_firmware(bus, 2)))
+        h.send(p1_packet(1, READ, b"\x00\x03"))  # Model Number (12), Firmware Version
+        reply = h.read_exact(9)
+        assert reply == p1_packet(1, 0, bytes((12, 0, reply[7])))
+        h.send(p1_packet(1, READ, b"\x2b\x01"))
+        temp = bus.servos[1].mem[43]
+        assert h.read_exact(7) == p1_packet(1, 0, bytes((temp,)))
+        # error bits: range (3), checksum (4), instruction (6), angle limit (1)
+        h.send(p1_packet(1, WRITE, b"\x19\x02"))  # LED = 2, outside 0-1
+        assert h.read_exact(6) == p1_packet(1, 0x08)
+        bad = bytearray(p1_packet(1, READ, b"\x00\x02"))
+        bad[-1] ^= 0xFF
+        h.send(bytes(bad))
+        assert h.read_exact(6) == p1_packet(1, 0x10)
+        h.send(p1_packet(1, 0x07))
+        assert h.read_exact(6) == p1_packet(1, 0x40)
+        h.send(p1_packet(1, WRITE, b"\x08\x00\x02"))  # CCW Angle Limit 512
+        assert h.read_exact(6) == p1_packet(1, 0)
+        h.send(p1_packet(1, WRITE, b"\x1e\x00\x03"))  # Goal Position 768, beyond it
+        assert h.read_exact(6) == p1_packet(1, 0x02)
+        # broadcast: executed, never answered
+        h.send(p1_packet(0xFE, WRITE, b"\x19\x01"))
+        assert h.silent()
+        h.send(p1_packet(1, READ, b"\x19\x01"))
+        assert h.read_exact(7) == p1_packet(1, 0, b"\x01")
+        # Status Return Level 1: Read and Ping answered, Write not
+        h.send(p1_packet(1, WRITE, b"\x10\x01"))
+        assert h.silent()
+        h.send(p1_packet(1, WRITE, b"\x19\x00"))
+        assert h.silent()
+        h.send(p1_packet(1, READ, b"\x19\x01"))
+        assert h.read_exact(7) == p1_packet(1, 0, b"\x00")
+    finally:
+        h.close()
+
+
+def rig_firmware(bus: Bus, servo_id: int) -> int:
+    return bus.servos[servo_id].mem[A_FIRMWARE]
