@@ -6,6 +6,8 @@ import csv
 import importlib.util
 import io
 import math
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -223,3 +225,16 @@ def test_plot_writes_png(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> 
     )
     assert code == 0, err
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_dry_run_without_plot_imports_neither_scipy_nor_matplotlib(tmp_path: Path) -> None:
+    code = (
+        "import sys\n"
+        "from bridge.cli import main\n"
+        f"assert main(['replay', {str(SURVEY)!r}, '--dry-run', '-o', {str(tmp_path / 'o.csv')!r}]) == 0\n"
+        "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('scipy', 'matplotlib'))\n"
+        "print('IMPORTED=' + ','.join(bad))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.splitlines()[-1] == "IMPORTED="
+    assert (tmp_path / "o.csv").read_text().startswith("t,qw,qx,qy,qz,pan_deg,tilt_deg\n")
