@@ -216,6 +216,27 @@ def test_fast_status_layout_and_running_crcs() -> None:
     assert [len(p) for p in fast_status_parts(blocks)] == [16, 8, 8]
 
 
+def test_fast_sync_and_fast_bulk_read_e_manual_examples() -> None:
+    # e-manual protocol2.md, Fast Sync Read (0x8A): IDs 3, 7, 4 (XC330-T288), Present Position
+    fsr = "ff ff fd 00 fe 0a 00 8a 84 00 04 00 03 07 04 20 f2"
+    assert encode_instruction(0xFE, 0x8A, h("84 00 04 00 03 07 04")) == h(fsr)
+    assert decode_instruction(h(fsr)) == InstructionPacket(0xFE, 0x8A, h("84 00 04 00 03 07 04"))
+    blocks = [(3, 0, h("a6 00 00 00")), (7, 0, h("1f 08 00 00")), (4, 0, h("ff 03 00 00"))]
+    reply = h(
+        "ff ff fd 00 fe 19 00 55 00 03 a6 00 00 00 84 08 00 07 1f 08 00 00 16 ca 00 04 ff 03 00 00 d1 9e"
+    )
+    assert encode_fast_status(blocks) == reply
+    assert decode_fast_status(reply, [4, 4, 4]) == [StatusPacket(s, e, d) for s, e, d in blocks]
+    # Fast Bulk Read (0x9A): ID 3 Present Position 166, ID 7 Present PWM 421, ID 4 Present Temperature 31
+    # (the e-manual prints the instruction with the Fast Sync Read's CRC 20 F2; its own bytes give DA 2D)
+    params = "03 84 00 04 00 07 7c 00 02 00 04 92 00 01 00"
+    assert encode_instruction(0xFE, 0x9A, h(params)) == h(f"ff ff fd 00 fe 12 00 9a {params} da 2d")
+    blocks = [(3, 0, h("a6 00 00 00")), (7, 0, h("a5 01")), (4, 0, h("1f"))]
+    reply = h("ff ff fd 00 fe 14 00 55 00 03 a6 00 00 00 67 a4 00 07 a5 01 24 74 00 04 1f d9 c1")
+    assert encode_fast_status(blocks) == reply
+    assert decode_fast_status(reply, [4, 2, 1]) == [StatusPacket(s, e, d) for s, e, d in blocks]
+
+
 def test_fast_status_bad_block_crc_is_reported() -> None:
     pkt = bytearray(encode_fast_status([(1, 0, h("01 02")), (2, 0, h("03 04"))]))
     pkt[12] ^= 1  # first block's CRC
