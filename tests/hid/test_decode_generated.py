@@ -19,15 +19,14 @@ from bridge.hid import PointerEvent, decode, parse_pointer_layout
 AXES = {0x010030: "dx", 0x010031: "dy", 0x010038: "wheel", 0x0C0238: "hwheel"}
 
 
-def item(prefix: int, value: int, *, signed: bool = False, size: int | None = None) -> bytes:
+def item(prefix: int, value: int, *, signed: bool = False) -> bytes:
     """A short item with the fewest data bytes that hold ``value`` (signed or unsigned)."""
-    if size is None:
-        for size in (1, 2, 4):
-            lo, hi = (
-                (-(1 << (8 * size - 1)), (1 << (8 * size - 1)) - 1) if signed else (0, (1 << 8 * size) - 1)
-            )
-            if lo <= value <= hi:
-                break
+    size = 4
+    for n in (1, 2):
+        lo, hi = (-(1 << (8 * n - 1)), (1 << (8 * n - 1)) - 1) if signed else (0, (1 << 8 * n) - 1)
+        if lo <= value <= hi:
+            size = n
+            break
     code = {1: 1, 2: 2, 4: 3}[size]
     return bytes([prefix | code]) + (value & ((1 << 8 * size) - 1)).to_bytes(size, "little")
 
