@@ -554,6 +554,25 @@ def test_overload_shuts_down_until_reboot(rig: Rig) -> None:
     assert h.write(1, A_TORQUE, b"\x01").raw == status(1, 0)
 
 
+def test_secondary_id_as_in_the_e_manual_example(rig: Rig) -> None:
+    h = rig.host
+    for i in (1, 2, 3):
+        assert h.write(i, 12, b"\x03").raw == status(i, 0)  # Secondary ID 3 on all three
+    # ID 3 is also a primary ID: all three execute, only ID 3 answers
+    assert h.write(3, A_LED, b"\x01").raw == status(3, 0)
+    assert h.silent()
+    assert [h.read(i, A_LED, 1).params for i in (1, 2, 3)] == [b"\x01"] * 3
+    for i in (1, 2, 3):
+        assert h.write(i, 12, b"\x64").raw == status(i, 0)  # Secondary ID 100, which nobody has as ID
+    h.send(instruction(100, WRITE, le16(A_LED) + b"\x00"))
+    assert h.silent()  # executed by all three, no Status Packet
+    assert [h.read(i, A_LED, 1).params for i in (1, 2, 3)] == [b"\x00"] * 3
+    # the EEPROM area cannot be modified through the Secondary ID
+    h.send(instruction(100, WRITE, le16(A_RDT) + b"\x00"))
+    assert h.silent()
+    assert [h.value(i, A_RDT, 1) for i in (1, 2, 3)] == [250] * 3
+
+
 def test_garbage_before_a_header_is_skipped(rig: Rig) -> None:
     h = rig.host
     noise = b"\x00\x13\xff\xff\xfd\xff\xff\xff\xfd\x00\xfd\x55\xaa"  # includes false header starts
