@@ -438,16 +438,13 @@ def parse_descriptor(data: bytes) -> ReportDescriptor:
                 u = complete(item.unsigned, item)
                 loc.usage_min, loc.usage_min_extended = u.first, u.extended
             elif tag == 0x2:
-                if loc.usage_min is None:
-                    raise DescriptorError("Usage Maximum without Usage Minimum", item.offset)
+                if loc.usage_min is None:  # Linux starts the range at 0 (its local state is zeroed)
+                    loc.usage_min, loc.usage_min_extended = glob.usage_page << 16, False
                 hi = item.unsigned
                 if len(item.data) < 4:
                     hi = (loc.usage_min & 0xFFFF0000) | (hi & 0xFFFF)
-                if hi < loc.usage_min:
-                    raise DescriptorError(
-                        f"Usage Maximum 0x{hi:x} below Usage Minimum 0x{loc.usage_min:x}", item.offset
-                    )
-                loc.usages.append(_Usage(loc.usage_min, hi, loc.usage_min_extended))
+                if hi >= loc.usage_min:  # a Maximum below the Minimum adds no usage, as in Linux
+                    loc.usages.append(_Usage(loc.usage_min, hi, loc.usage_min_extended))
                 loc.usage_min = None
             # designator/string items carry nothing a pointer needs
         else:

@@ -173,8 +173,6 @@ def test_unit_exponent_nibble_is_signed() -> None:
         ),
         ("05 01 c0", "byte 2: End Collection without an open Collection"),
         ("05 01 09 02 a1 01 85 00 c0", "byte 6: Report ID 0 is invalid (must be 1..255)"),
-        ("05 01 a1 01 29 05 c0", "byte 4: Usage Maximum without Usage Minimum"),
-        ("05 01 a1 01 19 05 29 01 c0", "byte 6: Usage Maximum 0x10001 below Usage Minimum 0x10005"),
         ("05 01 a1 01 76 01 01 95 01 81 02 c0", "byte 9: Report Size 257 exceeds 256 bits"),
         ("05 01 a1 01 a4 a4 a4 a4 a4 c0", "byte 8: Push nested deeper than 4"),
         ("05 01 a1 01 f4 c0", "byte 4: unknown global item tag 0xf"),
@@ -239,3 +237,12 @@ def test_items_before_the_first_report_id_are_report_id_0_like_linux() -> None:
     ]
     assert rd.report_ids(ReportKind.INPUT) == [0, 1]
     assert rd.report_length(ReportKind.INPUT, 0) == 2
+
+
+def test_usage_ranges_linux_accepts() -> None:
+    # Usage Maximum without Minimum: the range starts at 0 (Linux's zeroed local state)
+    rd = parse_descriptor(h("05 09 a1 01 29 03 75 01 95 04 81 02 c0"))
+    assert rd.fields[0].usages == ((0x090000, 0x090003),)
+    # a Maximum below the Minimum adds no usage (Linux's loop runs zero times); not an error
+    rd = parse_descriptor(h("05 09 a1 01 19 05 29 01 75 01 95 01 81 02 c0"))
+    assert rd.fields[0].usages == ()
