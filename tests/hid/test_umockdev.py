@@ -185,3 +185,37 @@ def test_drain_sums_reports_that_queued_up(tmp_path: Path, umockdev_run: str) ->
         tmp_path,
     )
     assert got == [40, 120, -40, 0, 1, 1, 0]
+
+
+def test_buttons_and_motion_in_separate_reports_through_real_hidraw(
+    tmp_path: Path, umockdev_run: str
+) -> None:
+    """Xiaomi MI dongle: buttons in report 1, X/Y in report 2; motion reports do not release a button."""
+    mi = (Path(__file__).resolve().parents[1] / "data" / "hid-descriptors").joinpath(
+        "xiaomi_mi_dongle_wireless_mouse_2717_003b.txt"
+    )
+    from bridge.hid.descriptor_file import read_descriptor_file
+
+    desc = read_descriptor_file(mi)
+    reports = [
+        TimedReport(0.000, bytes.fromhex("01 01 00 00")),  # button 1 down
+        TimedReport(0.004, bytes.fromhex("02 05 e0 ff")),  # X +5, Y -2 (12-bit): nothing about buttons
+        TimedReport(0.008, bytes.fromhex("02 03 00 00")),  # X +3
+    ]
+    dev = FixtureDevice(desc, 0x2717, 0x003B, "MI Wireless Mouse", "MI", minor=2, reports=reports)
+    write_fixture(tmp_path / "fx", [dev], start_delay_ms=50)
+    got = run_under_umockdev(
+        tmp_path / "fx",
+        """
+        import json, time
+        from bridge.hid.select import parse_selector
+        from bridge.hid.source import HidrawSource
+        src = HidrawSource(parse_selector("2717:003b"))
+        src.open()
+        time.sleep(0.4)
+        b = src.drain()
+        print(json.dumps([b.reports, b.dx, b.dy, b.buttons, b.pressed, b.released]))
+        """,
+        tmp_path,
+    )
+    assert got == [3, 8, -2, 1, 1, 0]  # button 1 still held after two motion-only reports
