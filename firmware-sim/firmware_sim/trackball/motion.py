@@ -4,7 +4,7 @@ Each non-empty line that does not start with ``#`` is an object::
 
     {"t": 0.010, "dx": 5, "dy": -3, "wheel": 0, "hwheel": 0, "buttons": [1]}
 
-- ``t`` (required): seconds from the start of the script, non-decreasing;
+- ``t`` (required; ``time`` is accepted for it): seconds from the start of the script, non-decreasing;
 - ``dx``, ``dy``, ``wheel``, ``hwheel`` (default 0): integers in the device's own counts and HID
   signs (+dx right, +dy toward the user, +wheel away from the user, +hwheel right);
 - ``buttons`` (default none): pressed Button-page usages, a list (``[1, 3]``) or a bitmask integer
@@ -26,7 +26,7 @@ from firmware_sim.errors import SimInputError
 from firmware_sim.trackball.encoder import MotionStep
 
 _MOTION_KEYS = ("dx", "dy", "wheel", "hwheel")
-_ALLOWED = {"t", *_MOTION_KEYS, "buttons", "usages", "raw"}
+_ALLOWED = {"t", "time", *_MOTION_KEYS, "buttons", "usages", "raw"}
 
 
 @dataclass(frozen=True)
@@ -104,6 +104,10 @@ def parse_motion(text: str, name: str) -> list[ScriptLine]:
         unknown = sorted(set(obj) - _ALLOWED)
         if unknown:
             raise SimInputError(f"{where}: unknown key {unknown[0]!r}")
+        if "time" in obj:
+            if "t" in obj:
+                raise SimInputError(f"{where}: give t or time, not both")
+            obj["t"] = obj.pop("time")
         if "t" not in obj:
             raise SimInputError(f"{where}: missing t (seconds)")
         t = obj["t"]

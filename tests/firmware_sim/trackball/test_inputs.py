@@ -21,6 +21,7 @@ def test_motion_lines() -> None:
             '{"t": 0.02, "wheel": -1, "hwheel": 2, "buttons": [1, 3]}',
             '{"t": 0.02, "buttons": 6, "usages": {"0xff000001": 1}}',
             '{"t": 1.5, "raw": "02 5e 20"}',
+            '{"time": 2.0, "dx": 1}',
         ]
     )
     assert parse_motion(text, "m.jsonl") == [
@@ -28,6 +29,7 @@ def test_motion_lines() -> None:
         ScriptLine(0.02, "m.jsonl:4", step=MotionStep(wheel=-1, hwheel=2, buttons=0b101)),
         ScriptLine(0.02, "m.jsonl:5", step=MotionStep(buttons=6, usages={0xFF000001: 1})),
         ScriptLine(1.5, "m.jsonl:6", raw=bytes([0x02, 0x5E, 0x20])),
+        ScriptLine(2.0, "m.jsonl:7", step=MotionStep(dx=1)),  # "time" is accepted for "t"
     ]
 
 
@@ -37,6 +39,7 @@ def test_motion_lines() -> None:
         ("{", "m:2: not JSON: Expecting property name enclosed in double quotes"),
         ("[1]", "m:2: expected a JSON object"),
         ('{"dx": 1}', "m:2: missing t (seconds)"),
+        ('{"t": 2, "time": 2}', "m:2: give t or time, not both"),
         ('{"t": -1}', "m:2: t must be a number >= 0, got -1"),
         ('{"t": "0"}', 'm:2: t must be a number >= 0, got "0"'),
         ('{"t": 0.5}', "m:2: t 0.5 goes back in time (previous line: 1.0)"),
