@@ -3,8 +3,9 @@
 Each example writes a Mouse application from random blocks in random order: buttons (1..16, Usage
 Minimum not 1 sometimes), constant padding of any width, X/Y of 1..32 bits with signed, unsigned or
 asymmetric logical ranges, Wheel, AC Pan (extended 4-byte usage sometimes), vendor data, Unit and
-Physical items, Push/Pop around a block that changes the globals, and an optional Report ID. Random
-report bytes must decode to what hid-tools' parser reads. Logical Maximum is written so that its
+Physical items, Push/Pop around a block that changes the globals, and an optional Report ID; a second
+generator spreads up to three Report IDs over nested Logical collections in any order. Random report
+bytes must decode to what hid-tools' parser reads. Logical Maximum is written so that its
 top bit is clear, where Linux and hid-tools agree (hid-tools never sign-extends a maximum).
 """
 
@@ -130,3 +131,41 @@ def test_generated_descriptors_decode_like_hidtools(desc: bytes, data: st.DataOb
     body = data.draw(st.binary(min_size=rl.length, max_size=rl.length))
     report = bytes([rl.report_id]) + body[1:] if rl.report_id is not None else body
     assert decode(layout, report) == oracle(rd, report, layout.numbered)
+
+
+@st.composite
+def numbered_descriptor(draw: st.DrawFn) -> bytes:
+    """Several Report IDs; a report's items may be split over nested Logical collections, in any order."""
+    ids = draw(st.lists(st.integers(1, 255), min_size=1, max_size=3, unique=True))
+    segments = draw(st.lists(st.tuples(st.sampled_from(ids), st.lists(block(), min_size=1, max_size=3),
+                                       st.booleans()), min_size=1, max_size=5))  # fmt: skip
+    segments.append((ids[0], [draw(block("xy"))], False))
+    out = bytearray(bytes.fromhex("05 01 09 02 a1 01"))
+    bits: dict[int, int] = dict.fromkeys(ids, 0)
+    for rid, blocks, nested in segments:
+        out += item(0x84, rid)
+        if nested:
+            out += bytes.fromhex("05 01 09 02 a1 02")
+        for body, n in blocks:
+            out += body
+            bits[rid] += n
+        if nested:
+            out += bytes.fromhex("c0")
+    for rid, n in bits.items():
+        if n and n % 8:
+            out += item(0x84, rid) + item(0x74, 8 - n % 8) + item(0x94, 1) + bytes([0x81, 0x03])
+    return bytes(out + bytes.fromhex("c0"))
+
+
+@settings(max_examples=100, deadline=None)
+@given(desc=numbered_descriptor(), data=st.data())
+def test_generated_numbered_descriptors_decode_like_hidtools(desc: bytes, data: st.DataObject) -> None:
+    layout = parse_pointer_layout(desc)
+    rd = hidtools.hid.ReportDescriptor.from_bytes(list(desc))
+    assert sorted(r for r in layout.reports if r is not None) == sorted(r for r in rd.input_reports)
+    rid = data.draw(st.sampled_from(sorted(r for r in layout.reports if r is not None)))
+    rl = layout.reports[rid]
+    assert rl.length == rd.input_reports[rid].size
+    body = data.draw(st.binary(min_size=rl.length, max_size=rl.length))
+    report = bytes([rid]) + body[1:]
+    assert decode(layout, report) == oracle(rd, report, True)
