@@ -1,7 +1,7 @@
 """Generated pointer descriptors (hypothesis) decoded like hid-tools: layouts no shipped file has.
 
 Each example writes a Mouse application from random blocks in random order: buttons (1..16, Usage
-Minimum not 1 sometimes), constant padding of any width, X/Y of 1..32 bits with signed, unsigned or
+Minimum not 1 sometimes), Button-page arrays, constant padding of any width, X/Y of 1..32 bits with signed, unsigned or
 asymmetric logical ranges, Wheel, AC Pan (extended 4-byte usage sometimes), vendor data, Unit and
 Physical items, Push/Pop around a block that changes the globals, and an optional Report ID; a second
 generator spreads up to three Report IDs over nested Logical collections in any order. Random report
@@ -42,7 +42,7 @@ def logical(lo: int, hi: int) -> bytes:
 def block(draw: st.DrawFn, kind: str | None = None) -> tuple[bytes, int]:
     """A block of items and the report bits it adds."""
     if kind is None:
-        kind = draw(st.sampled_from(["buttons", "pad", "xy", "wheel", "pan", "vendor"]))
+        kind = draw(st.sampled_from(["buttons", "pad", "xy", "wheel", "pan", "vendor", "button-array"]))
     if kind == "buttons":
         first = draw(st.integers(1, 4))
         n = draw(st.integers(1, 16))
@@ -50,6 +50,14 @@ def block(draw: st.DrawFn, kind: str | None = None) -> tuple[bytes, int]:
             item(0x04, 0x09) + item(0x18, first) + item(0x28, first + n - 1) + logical(0, 1)
             + item(0x74, 1) + item(0x94, n) + bytes([0x81, 0x02])
         ), n  # fmt: skip
+    if kind == "button-array":  # each 8-bit control names a pressed button (0 = none when it starts at 0)
+        lo = draw(st.integers(0, 1))
+        n = draw(st.integers(1, 24))
+        k = draw(st.integers(1, 3))
+        return (
+            item(0x04, 0x09) + item(0x18, lo) + item(0x28, lo + n - 1) + logical(lo, lo + n - 1)
+            + item(0x74, 8) + item(0x94, k) + bytes([0x81, 0x00])
+        ), 8 * k  # fmt: skip
     if kind == "pad":
         width = draw(st.integers(1, 12))
         return item(0x74, width) + item(0x94, 1) + bytes([0x81, 0x03]), width
@@ -108,7 +116,16 @@ def oracle(rd: hidtools.hid.ReportDescriptor, report: bytes, numbered: bool) -> 
     seen: set[int] = set()
     buttons = 0
     for f in rd.input_reports[rid].fields:
-        if f.is_const or not f.type & 0x02:
+        if f.is_const:
+            continue
+        if not f.type & 0x02:  # array: each value names a usage; Button-page usages are buttons
+            usages = f.usages or []
+            for v in f.get_values(list(report)):
+                assert isinstance(v, int)
+                if f.logical_min <= v <= f.logical_max and v - f.logical_min < len(usages):
+                    u = usages[v - f.logical_min]
+                    if u >> 16 == 0x09 and u & 0xFFFF:
+                        buttons |= 1 << ((u & 0xFFFF) - 1)
             continue
         (value,) = f.get_values(list(report))
         assert isinstance(value, int)
