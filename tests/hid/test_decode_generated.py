@@ -1,12 +1,13 @@
 """Generated pointer descriptors (hypothesis) decoded like hid-tools: layouts no shipped file has.
 
 Each example writes a Mouse application from random blocks in random order: buttons (1..16, Usage
-Minimum not 1 sometimes), Button-page arrays, constant padding of any width, X/Y of 1..32 bits with signed, unsigned or
-asymmetric logical ranges, Wheel, AC Pan (extended 4-byte usage sometimes), vendor data, Unit and
-Physical items, Push/Pop around a block that changes the globals, and an optional Report ID; a second
-generator spreads up to three Report IDs over nested Logical collections in any order. Random report
-bytes must decode to what hid-tools' parser reads. Logical Maximum is written so that its
-top bit is clear, where Linux and hid-tools agree (hid-tools never sign-extends a maximum).
+Minimum not 1 sometimes), Button-page arrays, constant padding of any width, X/Y of 2..32 bits with
+signed, unsigned or asymmetric logical ranges, Wheel, AC Pan (extended 4-byte usage sometimes),
+vendor data, Unit and Physical items, Push/Pop around a block that changes the globals, and an
+optional Report ID; a second generator spreads up to three Report IDs over nested Logical
+collections in any order. Random report bytes must decode to what hid-tools' parser reads. Logical
+Maximum is written so that Linux and hid-tools read the same number (hid-tools never sign-extends a
+maximum).
 """
 
 from __future__ import annotations
