@@ -273,7 +273,7 @@ class HidrawSource:
         # queued before a read come back concatenated): split reads only there, never on a real device,
         # whose longer-than-described reports must not be mistaken for two.
         self._stream_reads = stream_reads if stream_reads is not None else "UMOCKDEV_DIR" in os.environ
-        self._warned_length: set[bytes] = set()
+        self._warned_length: set[int | None] = set()  # report IDs whose length was logged
         self._absolute_last: dict[str, int] = {}
         self._dev: HidDevice | None = None
         self._info: DeviceInfo | None = None
@@ -494,8 +494,8 @@ class HidrawSource:
                 log.debug("undecodable report %s: %s", chunk.hex(), exc)
                 continue
             rl = layout.reports[ev.report_id]
-            if len(chunk) != rl.length and chunk[:1] not in self._warned_length:
-                self._warned_length.add(chunk[:1])
+            if len(chunk) != rl.length and ev.report_id not in self._warned_length:
+                self._warned_length.add(ev.report_id)
                 log.warning(
                     "%s sends %d-byte reports where its descriptor says %d; decoding the described bytes "
                     "(short reports zero-filled, as Linux does)",
