@@ -152,7 +152,9 @@ def test_buttons_held_in_one_report_survive_motion_in_another() -> None:
     assert (batch.dx, batch.wheel, batch.buttons, batch.pressed, batch.released) == (1, -1, 0, 0, 1)
 
 
-def test_a_longer_report_is_one_report_and_a_short_one_is_zero_filled() -> None:
+def test_a_longer_report_is_one_report_and_a_short_one_is_zero_filled(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
     clock = FakeClock()
     backend = FakeHidBackend(clock)
     path = backend.add_device(FakeDeviceSpec(NANO, 0x046D, 0xC534))
@@ -162,8 +164,12 @@ def test_a_longer_report_is_one_report_and_a_short_one_is_zero_filled() -> None:
     backend.schedule(path, 0.001, report + report)  # 16 bytes in one read: one (padded) report, not two
     backend.schedule(path, 0.002, bytes([2, 1, 0, 4]))  # short: zero-filled like Linux hid-core
     clock.advance(0.01)
-    batch = src.drain()
+    with caplog.at_level("WARNING", logger="bridge.hid.source"):
+        batch = src.drain()
     assert (batch.dx, batch.reports, batch.ignored, batch.buttons) == (7, 2, 0, 1)
+    warnings = [r.getMessage() for r in caplog.records if "descriptor says" in r.getMessage()]
+    assert len(warnings) == 1  # once per report ID
+    assert "sends 16-byte reports where its descriptor says 8" in warnings[0]
 
 
 def test_umockdev_stream_reads_are_split() -> None:
