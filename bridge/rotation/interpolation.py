@@ -186,7 +186,12 @@ def slerp(q0: Array | QuatIn, q1: Array | QuatIn, t: float | Array) -> Quat | Ar
         else:  # the sine weights are 1 - t and t to within Omega^2 ~ 1e-300
             w0 = 1.0 - t
             w1 = t
-        return (w0 * aw + w1 * bw, w0 * ax + w1 * bx, w0 * ay + w1 * by, w0 * az + w1 * bz)
+        rw, rx, ry, rz = w0 * aw + w1 * bw, w0 * ax + w1 * bx, w0 * ay + w1 * by, w0 * az + w1 * bz
+        if 0.0 <= t <= 1.0:
+            return (rw, rx, ry, rz)
+        # Extrapolating, the weights grow and cancel: renormalize (the norm drifts by ~|t| ulp otherwise).
+        n = _hypot(rw, rx, ry, rz)
+        return (rw / n, rx / n, ry / n, rz / n)
     return _slerp_batch(_batch(q0), _batch(q1), _as_t(t))
 
 
