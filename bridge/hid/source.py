@@ -98,7 +98,7 @@ class HidSourceError(Exception):
 
 
 class DeviceNotFoundError(HidSourceError):
-    pass
+    """No HID device matches the selector."""
 
 
 class HidPermissionError(HidSourceError):
@@ -112,7 +112,7 @@ class HidPermissionError(HidSourceError):
 
 
 class DeviceOpenError(HidSourceError):
-    pass
+    """A matching device exists but could not be opened (for a reason other than permissions)."""
 
 
 @dataclass(frozen=True, slots=True)

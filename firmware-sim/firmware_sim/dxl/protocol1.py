@@ -344,7 +344,7 @@ class AxServo:
 
     # ------------------------------------------------------------------ time and motion
     def note_instruction(self, now: float) -> None:
-        pass
+        """The AX-12A has no Bus Watchdog: an arriving instruction changes nothing here."""
 
     def _boot(self, now: float) -> None:
         mem = self.mem
