@@ -205,11 +205,21 @@ def parse_keyframes(text: str, source: str) -> Keyframes:
     return parse_jsonl(text, source) if first == "{" else parse_csv(text, source)
 
 
+MAX_KEYFRAME_FILE_BYTES = 64 * 2**20
+"""Keyframe files larger than this are refused before parsing (a tour is kilobytes, not gigabytes)."""
+
+
 def load_keyframes(path: str | Path) -> Keyframes:
     """Read and parse a keyframe file; unreadable files raise :class:`InputError` naming them."""
     source = str(path)
     try:
-        text = Path(path).read_text(encoding="utf-8-sig")  # a BOM (Excel) is not data
+        with Path(path).open("rb") as fh:
+            raw = fh.read(MAX_KEYFRAME_FILE_BYTES + 1)  # bounded: /dev/zero or a huge file is refused
+        if len(raw) > MAX_KEYFRAME_FILE_BYTES:
+            raise InputError(
+                f"{source}: larger than {MAX_KEYFRAME_FILE_BYTES // 2**20} MiB, not a keyframe file"
+            )
+        text = raw.decode("utf-8-sig")  # a BOM (Excel) is not data
     except FileNotFoundError:
         raise InputError(f"{source}: no such file") from None
     except IsADirectoryError:

@@ -14,11 +14,13 @@ import os
 from collections.abc import Callable, Iterable
 from typing import Any
 
+from ._one_line import add_parser
+
 U2D2_VID_PID = (0x0403, 0x6014)
 
 
 def register(sub: argparse._SubParsersAction[Any]) -> None:
-    p = sub.add_parser("devices", help="list HID pointer devices and serial ports (the U2D2 is marked)")
+    p = add_parser(sub, "devices", help="list HID pointer devices and serial ports (the U2D2 is marked)")
     p.add_argument("--json", action="store_true", help="one JSON object: {hid: [...], serial: [...]}")
     p.add_argument("--all", action="store_true", help="every HID collection, not only mice and pointers")
     p.set_defaults(func=_run)

@@ -10,10 +10,11 @@ import argparse
 from typing import Any
 
 from . import hid_live, hid_offline
+from ._one_line import add_parser
 
 
 def register(sub: argparse._SubParsersAction[Any]) -> None:
-    p = sub.add_parser("hid", help="HID descriptors and reports: describe, decode, monitor, record")
+    p = add_parser(sub, "hid", help="HID descriptors and reports: describe, decode, monitor, record")
     hid_sub = p.add_subparsers(dest="hid_command", metavar="HID_COMMAND", required=True)
     hid_offline.register(hid_sub)
     hid_live.register(hid_sub)

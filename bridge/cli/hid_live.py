@@ -14,6 +14,8 @@ import sys
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any
 
+from ._one_line import add_parser
+
 if TYPE_CHECKING:
     from bridge.hid.source import Clock, HidBackend, HidrawSource
 
@@ -21,14 +23,14 @@ WAIT_SLICE_S = 0.5
 
 
 def register(sub: argparse._SubParsersAction[Any]) -> None:
-    m = sub.add_parser("monitor", help="print decoded reports of a live device until Ctrl-C")
+    m = add_parser(sub, "monitor", help="print decoded reports of a live device until Ctrl-C")
     _device_args(m)
     m.add_argument(
         "--json", action="store_true", help="one JSON object per report (keys as 'hid decode', + t)"
     )
     m.set_defaults(func=_monitor)
 
-    r = sub.add_parser("record", help="record a live device in hid-recorder's text format")
+    r = add_parser(sub, "record", help="record a live device in hid-recorder's text format")
     r.add_argument("out", type=Path, help="output file ('-' for stdout)")
     _device_args(r)
     r.set_defaults(func=_record)
@@ -136,6 +138,8 @@ def _monitor(args: argparse.Namespace) -> int:
 
     try:
         _loop(src, args, handle)
+    except KeyboardInterrupt:
+        pass  # Ctrl-C is how monitor is meant to stop: exit 0
     finally:
         src.close()
     return 0
@@ -165,6 +169,10 @@ def recorder_event(t: float, data: bytes) -> str:
 
 
 def _record(args: argparse.Namespace) -> int:
+    if str(args.out) != "-":
+        from ._paths import check_output_path
+
+        check_output_path(args.out, "OUT")  # bad input (exit 2) before looking for a device
     src = _open_source(args, keep_raw=True)
     if src is None:
         return 1
@@ -181,7 +189,7 @@ def _record(args: argparse.Namespace) -> int:
             src.close()
             from bridge.errors import InputError
 
-            raise InputError(f"{args.out}: cannot write: {exc.strerror or exc}") from None
+            raise InputError(f"OUT {args.out}: cannot write: {exc.strerror or exc}") from None
     first: list[float] = []
     written = 0
 
@@ -209,6 +217,8 @@ def _record(args: argparse.Namespace) -> int:
         )
         fh.flush()
         _loop(src, args, handle)
+    except KeyboardInterrupt:
+        pass  # Ctrl-C is how record is meant to stop: what was read is written, exit 0
     finally:
         src.close()
         if fh is not sys.stdout:

@@ -19,6 +19,8 @@ from typing import TYPE_CHECKING, Any
 
 from bridge.errors import InputError
 
+from ._one_line import add_parser
+
 if TYPE_CHECKING:
     from bridge.hid.layout import PointerLayout
 
@@ -26,7 +28,8 @@ _HEX_SEPARATORS = re.compile(r"[\s,:;\-_.]+")
 
 
 def register(sub: argparse._SubParsersAction[Any]) -> None:
-    p = sub.add_parser(
+    p = add_parser(
+        sub,
         "describe",
         help="the pointer layout parsed from a report descriptor file",
         description="Print the pointer layout of a report descriptor FILE: per report ID, each field's "
@@ -40,7 +43,8 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
     )
     p.set_defaults(func=_run_describe)
 
-    d = sub.add_parser(
+    d = add_parser(
+        sub,
         "decode",
         help="decode raw reports with a report descriptor file",
         description="Decode input reports (hex, e.g. '02 00 00 fd 5f 00 00 00', '0200fd', '02:00:fd') with "

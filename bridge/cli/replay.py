@@ -11,6 +11,7 @@ previous one). Live replay on the servos needs the servo bus and is not availabl
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib.util
 import logging
 import math
@@ -19,6 +20,9 @@ from pathlib import Path
 from typing import IO, Any
 
 from bridge.errors import InputError
+
+from ._one_line import add_parser
+from ._paths import atomic_output, check_output_path
 
 log = logging.getLogger(__name__)
 
@@ -40,7 +44,8 @@ def _positive_rate(text: str) -> float:
 
 
 def register(sub: argparse._SubParsersAction[Any]) -> None:
-    p = sub.add_parser(
+    p = add_parser(
+        sub,
         "replay",
         help="replay an orientation tour (keyframes); --dry-run previews it as CSV",
         description=(
@@ -102,6 +107,10 @@ def _run(args: argparse.Namespace) -> int:
     if args.plot is not None and importlib.util.find_spec("matplotlib") is None:
         raise InputError(PLOT_INSTALL_HINT)
 
+    # Every output path is checked before any work, so bad input writes nothing.
+    out_path = None if args.output is None else check_output_path(args.output, "--output")
+    plot_path = None if args.plot is None else check_output_path(args.plot, "--plot")
+
     from bridge.keyframes import load_keyframes
     from bridge.tour import TooManySamplesError, sample
 
@@ -118,25 +127,27 @@ def _run(args: argparse.Namespace) -> int:
         args.rate,
         args.interp,
     )
-    if args.output is None:
-        write_csv(samples, sys.stdout)
-    else:
-        out_path = Path(args.output)
-        try:
-            with out_path.open("w", encoding="utf-8", newline="") as fh:
-                write_csv(samples, fh)
-        except OSError as exc:
-            raise InputError(f"{args.output}: cannot write: {exc.strerror}") from None
-    if args.plot is not None:
-        from bridge.plot import plot_tour
+    # The plot is rendered first (to a temporary file), so a failing plot leaves no CSV behind; each
+    # file appears whole under its name or not at all (an error or Ctrl-C removes the temporary file).
+    with contextlib.ExitStack() as stack:
+        if plot_path is not None:
+            from bridge.plot import plot_tour
 
-        try:
-            plot_tour(
-                samples,
-                keyframes,
-                Path(args.plot),
-                title=f"{Path(args.file).name} ({args.interp}, {args.rate:g} Hz)",
-            )
-        except OSError as exc:
-            raise InputError(f"{args.plot}: cannot write: {exc.strerror}") from None
+            tmp_plot = stack.enter_context(atomic_output(plot_path, "--plot", suffix=".png"))
+            try:
+                plot_tour(
+                    samples,
+                    keyframes,
+                    tmp_plot,
+                    title=f"{Path(args.file).name} ({args.interp}, {args.rate:g} Hz)",
+                )
+            except OSError as exc:
+                raise InputError(f"--plot {args.plot}: cannot write: {exc.strerror or exc}") from None
+        if out_path is None:
+            write_csv(samples, sys.stdout)
+            sys.stdout.flush()
+        else:
+            tmp_csv = stack.enter_context(atomic_output(out_path, "--output"))
+            with tmp_csv.open("w", encoding="utf-8", newline="") as fh:
+                write_csv(samples, fh)
     return 0

@@ -119,13 +119,24 @@ def parse_descriptor_text(text: str, name: str = "<text>") -> DescriptorSource:
     return DescriptorSource(name, bytes(out), tuple(lines))
 
 
+MAX_DESCRIPTOR_FILE_BYTES = 1024 * 1024
+"""Descriptor files larger than this are refused unread (a descriptor is at most 4096 bytes; its hex
+text with comments a few times that)."""
+
+
 def load_descriptor_file(path: str | Path) -> DescriptorSource:
     """Read a descriptor file (binary or text); :class:`InputError` names the file (and line)."""
     name = str(path)
     try:
-        raw = Path(path).read_bytes()
+        with Path(path).open("rb") as fh:
+            raw = fh.read(MAX_DESCRIPTOR_FILE_BYTES + 1)  # bounded: /dev/zero is refused, not read forever
     except OSError as exc:
         raise InputError(f"{name}: cannot read descriptor file: {exc.strerror or exc}") from exc
+    if len(raw) > MAX_DESCRIPTOR_FILE_BYTES:
+        raise InputError(
+            f"{name}: larger than {MAX_DESCRIPTOR_FILE_BYTES // 1024} KiB, not a report descriptor "
+            "(the kernel's limit is 4096 bytes)"
+        )
     if not raw:
         raise InputError(f"{name}: the file is empty")
     text = _as_text(raw)

@@ -9,16 +9,38 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 from collections.abc import Sequence
+from typing import NoReturn
 
 from firmware_sim.dxl import cli as dxl_cli
 from firmware_sim.errors import SimInputError
 from firmware_sim.trackball import cli as trackball_cli
 
 
+class OneLineArgumentParser(argparse.ArgumentParser):
+    """Argument errors as one line (``firmware-sim dxl: error: argument --ids: ...``), exit code 2.
+
+    Subcommand parsers inherit the class (``add_subparsers`` uses the parent's), and each reports the
+    arguments it did not recognize itself, so no usage block is ever printed for bad input.
+    """
+
+    def error(self, message: str) -> NoReturn:
+        text = " ".join(message.split())
+        self.exit(2, f"{self.prog}: error: {text} (see '{self.prog} --help')\n")
+
+    def parse_known_args(  # type: ignore[override]
+        self, args: Sequence[str] | None = None, namespace: argparse.Namespace | None = None
+    ) -> tuple[argparse.Namespace, list[str]]:
+        ns, extras = super().parse_known_args(args, namespace)
+        if extras:
+            self.error(f"unrecognized arguments: {' '.join(extras)}")
+        return ns, extras
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineArgumentParser(
         prog="firmware-sim",
         description="Simulated Dynamixel X-series servos on a pseudo-terminal and a simulated HID trackball.",
     )
@@ -41,4 +63,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:
+        # The reader went away (`firmware-sim ... | head`): stop quietly, as Unix tools do.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141
     return code

@@ -13,8 +13,11 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
+import re
 import signal
 import sys
+from pathlib import Path
 from types import FrameType
 from typing import Any
 
@@ -28,6 +31,7 @@ from firmware_sim.errors import SimInputError
 log = logging.getLogger(__name__)
 
 MAX_ID = 252
+_DECIMAL = re.compile(r"[0-9]{1,3}")  # ASCII digits only: str.isdigit() accepts '١' and '²'
 
 
 def register(sub: argparse._SubParsersAction[Any]) -> None:
@@ -67,7 +71,7 @@ def parse_ids(text: str | None) -> list[int]:
     ids: list[int] = []
     for part in text.split(","):
         part = part.strip()
-        if not part.isdigit() or int(part) > MAX_ID:
+        if not _DECIMAL.fullmatch(part) or int(part) > MAX_ID:
             raise SimInputError(f"--ids: {part!r} in {text!r} is not a servo id (0-{MAX_ID})")
         if int(part) in ids:
             raise SimInputError(f"--ids: id {int(part)} is listed twice in {text!r}")
@@ -92,9 +96,11 @@ def parse_models_of(items: list[str], ids: list[int]) -> dict[int, str]:
     out: dict[int, str] = {}
     for item in items:
         key, sep, model = item.partition("=")
-        if not sep or not key.strip().isdigit():
+        if not sep or not _DECIMAL.fullmatch(key.strip()):
             raise SimInputError(f"--model-of: {item!r} is not ID=MODEL")
         servo_id = int(key)
+        if servo_id in out:
+            raise SimInputError(f"--model-of: id {servo_id} is given twice")
         if servo_id not in ids:
             raise SimInputError(f"--model-of: id {servo_id} is not in --ids {','.join(map(str, ids))}")
         out[servo_id] = parse_model(model, "--model-of")
@@ -133,6 +139,33 @@ def parse_baud(text: str, models: list[str]) -> int:
     return baud
 
 
+def check_paths(link: str, control: str, state: str | None) -> None:
+    """Refuse, before anything is created, paths the simulator could not create or replace."""
+    _check_creatable(link, "--link", "a symlink")
+    _check_creatable(control, "--control", "a socket")
+    if state is not None:
+        _check_creatable(state, "--state", "a regular file")
+
+
+def _check_creatable(path: str, option: str, kind: str) -> None:
+    p = Path(path)
+    where = path  # the messages name the path, as PtyLink, ControlChannel and EepromStore do
+    if p.is_dir() and not p.is_symlink():
+        raise SimInputError(f"{option} {path}: is a directory, not {kind}")
+    parent = p.parent
+    if not parent.is_dir():
+        what = "is not a directory" if parent.exists() else "does not exist"
+        raise SimInputError(f"{where}: directory {parent} {what}")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise SimInputError(f"{where}: directory {parent} is not writable")
+    if kind == "a symlink" and p.exists() and not p.is_symlink():
+        raise SimInputError(f"{where}: exists and is not a symlink; refusing to replace it")
+    if kind == "a socket" and p.exists() and not p.is_socket():
+        raise SimInputError(f"{where}: exists and is not a socket; refusing to replace it")
+    if kind == "a regular file" and p.exists() and not os.access(p, os.R_OK | os.W_OK):
+        raise SimInputError(f"{where}: the file is not readable and writable")
+
+
 def parse_seed(text: str | None) -> int | None:
     if text is None:
         return None
@@ -157,6 +190,8 @@ def _run(args: argparse.Namespace) -> int:
         corrupt_rate=parse_rate(args.corrupt_rate, "--corrupt-rate"),
     )
     seed = parse_seed(args.seed)
+    control_path = args.control or f"{args.link}.ctl"
+    check_paths(args.link, control_path, args.state)
 
     clock = clock_from_zero()  # the servos power up at t = 0
     bus = Bus.create(ids, model, models_of=models_of, baud=baud)
@@ -170,7 +205,6 @@ def _run(args: argparse.Namespace) -> int:
     server = BusServer(
         bus, link, wire_timing=args.wire_timing, default_baud=baud, faults=faults, seed=seed, clock=clock
     )
-    control_path = args.control or f"{args.link}.ctl"
     control = ControlChannel(control_path, server, ControlCommands(server, lambda: bus.servos))
     if store is not None:
 

@@ -9,6 +9,7 @@ hidapi ``hidraw`` module sees the trackball, e.g. ``firmware-sim trackball run D
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import subprocess
 from pathlib import Path
@@ -69,10 +70,24 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
     r.set_defaults(func=_run)
 
 
+def check_out_dir(out: Path) -> None:
+    """Refuse an ``--out`` that is not (and cannot become) a writable directory, before any work."""
+    if out.exists() and not out.is_dir():
+        raise SimInputError(f"--out {out}: exists and is not a directory")
+    existing = out
+    while not existing.exists():  # mkdir -p creates the missing part; the rest must be a directory
+        existing = existing.parent
+    if not existing.is_dir():
+        raise SimInputError(f"--out {out}: {existing} is not a directory")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise SimInputError(f"--out {out}: directory {existing} is not writable")
+
+
 def _build(args: argparse.Namespace) -> int:
     for flag in ("start_delay_ms", "min_gap_ms", "node", "interface"):
         if getattr(args, flag) < 0:
             raise SimInputError(f"--{flag.replace('_', '-')} must be >= 0")
+    check_out_dir(args.out)
     name = args.name
     vid, pid = args.vid, args.pid
     if args.recording is not None:
@@ -104,7 +119,10 @@ def _build(args: argparse.Namespace) -> int:
         minor=args.node,
         reports=reports,
     )
-    manifest = write_fixture(args.out, [device], args.start_delay_ms, args.min_gap_ms)
+    try:
+        manifest = write_fixture(args.out, [device], args.start_delay_ms, args.min_gap_ms)
+    except OSError as exc:
+        raise SimInputError(f"--out {args.out}: cannot write the testbed: {exc.strerror or exc}") from None
     print(
         f"{manifest.parent}: {device.node} {device.vendor_id:04x}:{device.product_id:04x} "
         f"{len(reports)} reports"
@@ -118,6 +136,11 @@ def _run(args: argparse.Namespace) -> int:
         cmd = cmd[1:]
     if not cmd:
         raise SimInputError("run: no command after --")
+    if not (args.fixture / "fixture.json").is_file():
+        raise SimInputError(
+            f"{args.fixture}: not a testbed directory "
+            "(no fixture.json; 'firmware-sim trackball build' writes one)"
+        )
     argv = umockdev_run_argv(args.fixture, cmd)
     if shutil.which(argv[0]) is None:
         raise SimInputError("umockdev-run not found: install umockdev (apt-get install umockdev)")

@@ -41,13 +41,22 @@ def parse_descriptor_text(text: str, name: str) -> bytes:
     return bytes(out)
 
 
+MAX_DESCRIPTOR_FILE_BYTES = 1024 * 1024
+"""Descriptor files larger than this are refused unread (a descriptor is at most 4096 bytes)."""
+
+
 def load_descriptor(path: str | Path) -> bytes:
     """The descriptor bytes of ``path``; a one-line :class:`SimInputError` naming the file when bad."""
     p = Path(path)
     try:
-        data = p.read_bytes()
+        with p.open("rb") as fh:
+            data = fh.read(MAX_DESCRIPTOR_FILE_BYTES + 1)  # bounded: /dev/zero is refused, not read forever
     except OSError as exc:
         raise SimInputError(f"{p}: cannot read descriptor: {exc.strerror or exc}") from None
+    if len(data) > MAX_DESCRIPTOR_FILE_BYTES:
+        raise SimInputError(
+            f"{p}: larger than {MAX_DESCRIPTOR_FILE_BYTES // 1024} KiB, not a report descriptor"
+        )
     if not data:
         raise SimInputError(f"{p}: empty descriptor file")
     if _looks_like_text(data):

@@ -25,6 +25,11 @@ from typing import Any
 from firmware_sim.errors import SimInputError
 from firmware_sim.trackball.encoder import MotionStep
 
+MAX_SCRIPT_SECONDS = 86400
+"""The latest time a motion line may have (one day); larger or non-finite times are refused."""
+MAX_TEXT_FILE_BYTES = 64 * 2**20
+"""Motion scripts and recordings larger than this are refused unread."""
+
 _MOTION_KEYS = ("dx", "dy", "wheel", "hwheel")
 _ALLOWED = {"t", "time", *_MOTION_KEYS, "buttons", "usages", "raw"}
 
@@ -113,6 +118,8 @@ def parse_motion(text: str, name: str) -> list[ScriptLine]:
         t = obj["t"]
         if isinstance(t, bool) or not isinstance(t, int | float) or t != t or t < 0:
             raise SimInputError(f"{where}: t must be a number >= 0, got {json.dumps(t)}")
+        if t > MAX_SCRIPT_SECONDS:  # also Infinity: umockdev's script needs whole milliseconds
+            raise SimInputError(f"{where}: t {json.dumps(t)} is later than {MAX_SCRIPT_SECONDS} s (one day)")
         t = float(t)
         if t < last_t:
             raise SimInputError(f"{where}: t {t} goes back in time (previous line: {last_t})")
@@ -140,8 +147,19 @@ def parse_motion(text: str, name: str) -> list[ScriptLine]:
 
 def load_motion(path: str | Path) -> list[ScriptLine]:
     p = Path(path)
+    return parse_motion(read_text_file(p, "motion script"), str(p))
+
+
+def read_text_file(p: Path, what: str) -> str:
+    """The UTF-8 text of ``p`` (at most :data:`MAX_TEXT_FILE_BYTES`); one-line SimInputError otherwise."""
     try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SimInputError(f"{p}: cannot read motion script: {exc}") from None
-    return parse_motion(text, str(p))
+        with p.open("rb") as fh:
+            raw = fh.read(MAX_TEXT_FILE_BYTES + 1)  # bounded: /dev/zero is refused, not read forever
+    except OSError as exc:
+        raise SimInputError(f"{p}: cannot read {what}: {exc.strerror or exc}") from None
+    if len(raw) > MAX_TEXT_FILE_BYTES:
+        raise SimInputError(f"{p}: larger than {MAX_TEXT_FILE_BYTES // 2**20} MiB, not a {what}")
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise SimInputError(f"{p}: cannot read {what}: not UTF-8 text") from None

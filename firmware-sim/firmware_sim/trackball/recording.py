@@ -114,9 +114,7 @@ def parse_recording(text: str, name: str) -> Recording:
 
 
 def load_recording(path: str | Path) -> Recording:
+    from firmware_sim.trackball.motion import read_text_file
+
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SimInputError(f"{p}: cannot read recording: {exc}") from None
-    return parse_recording(text, str(p))
+    return parse_recording(read_text_file(p, "recording"), str(p))
