@@ -138,8 +138,6 @@ def _monitor(args: argparse.Namespace) -> int:
 
     try:
         _loop(src, args, handle)
-    except KeyboardInterrupt:
-        pass  # Ctrl-C is how monitor is meant to stop: exit 0
     finally:
         src.close()
     return 0
@@ -217,8 +215,6 @@ def _record(args: argparse.Namespace) -> int:
         )
         fh.flush()
         _loop(src, args, handle)
-    except KeyboardInterrupt:
-        pass  # Ctrl-C is how record is meant to stop: what was read is written, exit 0
     finally:
         src.close()
         if fh is not sys.stdout:
