@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import threading
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -55,6 +56,8 @@ def tree(root: Path) -> dict[str, bytes | str]:
             out[key] = "-> " + os.readlink(p)
         elif p.is_socket():
             out[key] = "socket"
+        elif p.is_fifo():
+            out[key] = "fifo"
         elif p.is_dir():
             out[key] = "dir"
         else:
@@ -66,6 +69,12 @@ def assert_one_line_error(err: str, prefix: str) -> None:
     assert err.count("\n") == 1 and err.endswith("\n"), err
     assert err.startswith(prefix), err
     assert "Traceback" not in err
+
+
+KNOWN_FILES = (
+    "empty.csv", "header.csv", "binary.csv", "nan.csv", "good.csv", "mouse.txt", "keyboard.txt",
+    "garbage.txt", "odd.txt", "truncated.txt", "ok.jsonl", "state.json",
+)  # fmt: skip
 
 
 @pytest.fixture
@@ -177,6 +186,30 @@ def test_replay_ctrl_c_mid_write_leaves_no_partial_csv(
     code, out, err = run(bridge_cli.main, ["replay", "good.csv", "--dry-run", "-o", "out.csv"], capsys)
     assert (code, out, err) == (130, "", "")
     assert tree(work) == before  # the old file is intact and no temporary file is left
+
+
+def test_replay_writes_into_a_fifo_without_replacing_it(
+    work: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    fifo = work / "pipe"
+    os.mkfifo(fifo)
+    got: list[bytes] = []
+    reader = threading.Thread(target=lambda: got.append(fifo.read_bytes()))
+    reader.start()
+    try:
+        code, out, err = run(
+            bridge_cli.main, ["replay", "good.csv", "--dry-run", "--rate", "1", "-o", "pipe"], capsys
+        )
+    finally:
+        if reader.is_alive():  # unblock the reader if nothing opened the FIFO for writing
+            with fifo.open("wb"):
+                pass
+        reader.join(timeout=10)
+    assert (code, out, err) == (0, "", "")
+    assert fifo.is_fifo()  # not replaced by a regular file (nor would /dev/null be)
+    assert got[0].decode().splitlines()[0] == "t,qw,qx,qy,qz,pan_deg,tilt_deg"
+    assert len(got[0].decode().splitlines()) == 3
+    assert sorted(tree(work)) == sorted(["adir", "afile", *KNOWN_FILES, "pipe"])
 
 
 def test_replay_writes_exactly_the_named_files(work: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -311,7 +344,7 @@ def nano_spec() -> FakeDeviceSpec:
         (["--device", "usage:zz"], "bridge: error: device selector 'usage:zz': usage must be mouse, pointer"),
         (["--count", "0"], "bridge: error: --count 0: must be > 0"),
         (["--duration", "nan"], "bridge: error: --duration nan: must be > 0 seconds"),
-        (["--duration", "soon"], "bridge hid "),
+        (["--duration", "soon"], "bridge hid {}: error: argument --duration: invalid float value: 'soon'"),
     ],
 )
 def test_hid_live_bad_arguments(
@@ -326,7 +359,7 @@ def test_hid_live_bad_arguments(
     before = tree(work)
     code, out, err = run(bridge_cli.main, ["hid", *command, *options], capsys)
     assert (code, out) == (2, "")
-    assert_one_line_error(err, prefix)
+    assert_one_line_error(err, prefix.format(command[0]))
     assert tree(work) == before
     assert backend.open_handles(path) == 0
 
@@ -429,6 +462,7 @@ DXL_CASES = [
     (["--state", "missing/s.json"], "firmware-sim: error: missing/s.json: directory missing does not exist"),
     (["--state", "adir"], "firmware-sim: error: --state adir: is a directory, not a regular file"),
     (["--state", "state.json"], "firmware-sim: error: state.json:1: not JSON"),
+    (["--state", "/dev/null"], "firmware-sim: error: --state /dev/null: is not a regular file"),
     (["--bogus"], "firmware-sim dxl: error: unrecognized arguments: --bogus"),
 ]
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -38,26 +39,36 @@ def check_output_path(path: str | os.PathLike[str], option: str) -> Path:
 
 @contextlib.contextmanager
 def atomic_output(path: Path, option: str, suffix: str = "") -> Iterator[Path]:
-    """Yield a temporary path beside ``path``; on success rename it to ``path``, on any error remove it.
+    """Yield a temporary path to write; on success it becomes ``path``, on any error it is removed.
 
-    ``suffix`` is the temporary file's extension (matplotlib picks the format from it).
+    A regular file (or a new one) is replaced by renaming the temporary file beside it, through a
+    symlink to its target, keeping an existing file's permissions. Something else (``/dev/null``, a FIFO,
+    ``/dev/stdout``) is never replaced: the finished temporary file is copied into it. ``suffix`` is
+    the temporary file's extension (matplotlib picks the format from it).
     """
+    target = Path(os.path.realpath(path))
+    special = target.exists() and not target.is_file()
     try:
-        fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix or ".tmp", dir=path.parent)
+        fd, tmp_name = tempfile.mkstemp(
+            prefix=f".{target.name}.", suffix=suffix or ".tmp", dir=None if special else target.parent
+        )
     except OSError as exc:
         raise InputError(f"{option} {path}: cannot write: {exc.strerror or exc}") from None
     os.close(fd)
     tmp = Path(tmp_name)
     try:
         yield tmp
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, path)
+        if special:
+            with tmp.open("rb") as src, target.open("wb") as dst:
+                shutil.copyfileobj(src, dst)
+        else:
+            mode = target.stat().st_mode & 0o7777 if target.exists() else 0o666 & ~_umask()
+            os.chmod(tmp, mode)
+            os.replace(tmp, target)
     except OSError as exc:
-        tmp.unlink(missing_ok=True)
         raise InputError(f"{option} {path}: cannot write: {exc.strerror or exc}") from None
-    except BaseException:
+    finally:
         tmp.unlink(missing_ok=True)
-        raise
 
 
 def _umask() -> int:

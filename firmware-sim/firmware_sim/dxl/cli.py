@@ -162,6 +162,8 @@ def _check_creatable(path: str, option: str, kind: str) -> None:
         raise SimInputError(f"{where}: exists and is not a symlink; refusing to replace it")
     if kind == "a socket" and p.exists() and not p.is_socket():
         raise SimInputError(f"{where}: exists and is not a socket; refusing to replace it")
+    if kind == "a regular file" and p.exists() and not p.is_file():
+        raise SimInputError(f"{option} {path}: is not a regular file")
     if kind == "a regular file" and p.exists() and not os.access(p, os.R_OK | os.W_OK):
         raise SimInputError(f"{where}: the file is not readable and writable")
 
