@@ -121,6 +121,18 @@ def parse_csv(text: str, source: str) -> Keyframes:
         if header is None:
             header = [c.lower() for c in cells]
             columns = {name: i for i, name in enumerate(header)}
+            twice = sorted(
+                {c for c in header if header.count(c) > 1 and c in (*QUAT_COLUMNS, *PAN_TILT_COLUMNS)}
+            )
+            if twice:
+                raise InputError(f"{where}: column {twice[0]!r} appears twice in the header")
+            if any(c in columns for c in QUAT_COLUMNS[1:]) and any(
+                c in columns for c in PAN_TILT_COLUMNS[1:]
+            ):
+                raise InputError(
+                    f"{where}: the header has both quaternion and pan/tilt columns; keep one form "
+                    "(t,qw,qx,qy,qz or t,pan_deg,tilt_deg)"
+                )
             if "t" not in columns:
                 raise InputError(
                     f"{where}: missing column 't' (header must be t,qw,qx,qy,qz or t,pan_deg,tilt_deg)"
@@ -173,6 +185,8 @@ def parse_jsonl(text: str, source: str) -> Keyframes:
         if "t" not in obj:
             raise InputError(f"{where}: missing key 't'")
         t = _json_number(obj["t"], where, "t")
+        if "q" in obj and ("pan_deg" in obj or "tilt_deg" in obj):
+            raise InputError(f"{where}: give q or pan_deg and tilt_deg, not both")
         if "q" in obj:
             raw = obj["q"]
             if not isinstance(raw, list) or len(raw) != 4:

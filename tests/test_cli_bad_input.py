@@ -100,6 +100,55 @@ def work(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
 
 # -- bridge replay ----------------------------------------------------------------------------------------
 
+KEYFRAME_TEXT_CASES = [
+    (
+        "k.jsonl",
+        '{"t": 0, "q": [1, 0, 0, 0], "pan_deg": 5, "tilt_deg": 0}\n',
+        "bridge: error: k.jsonl:1: give q or pan_deg and tilt_deg, not both",
+    ),
+    (
+        "k.csv",
+        "t,qw,qx,qy,qz,pan_deg\n0,1,0,0,0,5\n",
+        "bridge: error: k.csv:1: the header has both quaternion and pan/tilt columns; keep one form",
+    ),
+    (
+        "k.csv",
+        "t,qw,qx,qy,qz,QW\n0,1,0,0,0,1\n",
+        "bridge: error: k.csv:1: column 'qw' appears twice in the header",
+    ),
+    (
+        "k.csv",
+        "t,qw,qx,qy,qz\n-1e308,1,0,0,0\n1e308,1,0,0,0\n",
+        "bridge: error: k.csv: the keyframe times span more seconds than a float holds",
+    ),
+    ("k.csv", "t,qw,qx,qy,qz\n0,1,0,0,0\n0,1,0,0,0\n", "bridge: error: k.csv:3: time 0 does not increase"),
+    (
+        "k.csv",
+        "t,qw,qx,qy,qz\n0,0,0,0,0\n",
+        "bridge: error: k.csv:2: the quaternion [0.0, 0.0, 0.0, 0.0] is zero",
+    ),
+    ("k.jsonl", '{"t": 0, "q": [1, 0, 0]}\n', "bridge: error: k.jsonl:1: q must be a list of 4 numbers"),
+    ("k.jsonl", '{"t": 0, "q": [true, 0, 0, 0]}\n', "bridge: error: k.jsonl:1: q[0] is not a number: true"),
+    (
+        "k.jsonl",
+        '{"t": 1e400, "q": [1, 0, 0, 0]}\n',
+        "bridge: error: k.jsonl:1: t is not a finite number: inf",
+    ),
+]
+
+
+@pytest.mark.parametrize(("name", "text", "prefix"), KEYFRAME_TEXT_CASES)
+def test_replay_bad_keyframes(
+    work: Path, name: str, text: str, prefix: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    (work / name).write_text(text)
+    before = tree(work)
+    code, out, err = run(bridge_cli.main, ["replay", "--dry-run", name, "-o", "out.csv"], capsys)
+    assert (code, out) == (2, "")
+    assert_one_line_error(err, prefix)
+    assert tree(work) == before
+
+
 REPLAY_CASES = [
     (["nofile.csv"], "bridge: error: nofile.csv: no such file"),
     (["adir"], "bridge: error: adir: is a directory, not a keyframe file"),

@@ -115,6 +115,8 @@ def _run(args: argparse.Namespace) -> int:
     from bridge.tour import TooManySamplesError, sample
 
     keyframes = load_keyframes(args.file)
+    if not math.isfinite(keyframes.times[-1] - keyframes.times[0]):
+        raise InputError(f"{args.file}: the keyframe times span more seconds than a float holds")
     try:
         samples = sample(keyframes, args.rate, args.interp, unwrap=args.unwrap_pan)
     except TooManySamplesError as exc:
