@@ -575,6 +575,14 @@ RECORDING_CASES = [
     ("R: 3 zz 01 02\n", "firmware-sim: error: rec.hid:1: 'zz' is not a hex byte"),
     ("E: 000000.000000 4 00 00 00 00\n", "firmware-sim: error: rec.hid: no R: line; pass --descriptor"),
     ("", "firmware-sim: error: rec.hid: no E: events"),
+    (
+        "E: 99999999999999.000000 5 00 01 00 00 00\n",
+        "firmware-sim: error: rec.hid:1: E: timestamp 99999999999999.000000 is later than 86400 s",
+    ),
+    (
+        "E: \u0661.000000 5 00 01 00 00 00\n",
+        "firmware-sim: error: rec.hid:1: E: timestamp '\u0661.000000' is not",
+    ),
     (b"\xff\xfe\x00", "firmware-sim: error: rec.hid: cannot read recording: not UTF-8 text"),
 ]
 

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from firmware_sim.errors import SimInputError
+from firmware_sim.trackball.motion import MAX_SCRIPT_SECONDS, read_text_file
 
 
 @dataclass(frozen=True)
@@ -97,9 +98,13 @@ def parse_recording(text: str, name: str) -> Recording:
         elif tag == "E":
             stamp, _, rest = body.partition(" ")
             sec, dot, usec = stamp.partition(".")
-            if not (dot and sec.isdigit() and usec.isdigit()):
+            if not (dot and sec.isascii() and sec.isdigit() and usec.isascii() and usec.isdigit()):
                 raise SimInputError(f"{where}: E: timestamp {stamp!r} is not sec.usec")
             t = int(sec) + int(usec) / 1_000_000
+            if t > MAX_SCRIPT_SECONDS:
+                raise SimInputError(
+                    f"{where}: E: timestamp {stamp} is later than {MAX_SCRIPT_SECONDS} s (one day)"
+                )
             if rec.events and t < rec.events[-1].t:
                 raise SimInputError(f"{where}: E: timestamp {stamp} goes back in time")
             data = _length_and_bytes(rest, where, "E:")
@@ -114,7 +119,5 @@ def parse_recording(text: str, name: str) -> Recording:
 
 
 def load_recording(path: str | Path) -> Recording:
-    from firmware_sim.trackball.motion import read_text_file
-
     p = Path(path)
     return parse_recording(read_text_file(p, "recording"), str(p))
