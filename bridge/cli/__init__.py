@@ -18,12 +18,13 @@ from bridge import __version__
 from bridge.errors import InputError
 
 from . import devices, hid, replay
+from ._one_line import OneLineArgumentParser
 
 _SUBCOMMAND_MODULES = (replay, devices, hid)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineArgumentParser(
         prog="bridge",
         description="Point a Dynamixel pan-tilt gimbal with a HID trackball; replay and record tours.",
     )

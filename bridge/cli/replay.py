@@ -29,7 +29,7 @@ log = logging.getLogger(__name__)
 CSV_HEADER = "t,qw,qx,qy,qz,pan_deg,tilt_deg"
 PLOT_INSTALL_HINT = (
     "--plot needs matplotlib, which is an optional extra: install it with `uv sync --extra plot` "
-    "(or `pip install 'bridge[plot]'`)"
+    "(or, from the checkout, `pip install '.[plot]'`)"
 )
 
 
