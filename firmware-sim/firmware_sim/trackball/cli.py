@@ -50,7 +50,11 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
     b.add_argument("--vid", type=_hex16, help="vendor ID, hex (default: the recording's, else 1209)")
     b.add_argument("--pid", type=_hex16, help="product ID, hex (default: the recording's, else 0001)")
     b.add_argument("--name", help="product string (default: the recording's N:, else 'Simulated Trackball')")
-    b.add_argument("--manufacturer", default="firmware-sim", help="manufacturer string")
+    b.add_argument(
+        "--manufacturer",
+        default=None,
+        help="manufacturer (default: firmware-sim; none with --recording: its N: line is the full name)",
+    )
     b.add_argument("--serial", default="", help="serial number string")
     b.add_argument("--interface", type=int, default=0, help="USB interface number (default 0)")
     b.add_argument("--node", type=int, default=0, help="hidraw node number N for /dev/hidrawN (default 0)")
@@ -113,7 +117,9 @@ def _build(args: argparse.Namespace) -> int:
         vendor_id=DEFAULT_VID if vid is None else vid,
         product_id=DEFAULT_PID if pid is None else pid,
         product=name or "Simulated Trackball",
-        manufacturer=args.manufacturer,
+        manufacturer=args.manufacturer
+        if args.manufacturer is not None
+        else ("" if args.recording is not None else "firmware-sim"),
         serial=args.serial,
         interface=args.interface,
         minor=args.node,

@@ -172,6 +172,8 @@ def test_build_from_recording_uses_its_descriptor_and_ids(
         "Kensington SlimBlade",
         2,
     )
+    # The N: line is the whole HID name: no manufacturer is prefixed to it a second time.
+    assert "E: HID_NAME=Kensington SlimBlade\n" in (out / "trackball.umockdev").read_text()
     assert (out / "hidraw0.script").read_bytes() == (
         b"d 0 /dev/hidraw0\nr 500 ^@^E\xfd^@^@\nr 250 ^A^@^@^@^B\n"
     )
