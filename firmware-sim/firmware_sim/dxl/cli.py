@@ -203,7 +203,7 @@ def _run(args: argparse.Namespace) -> int:
         loaded = store.load_into(slots)
         log.info("state: %d servo EEPROM image(s) loaded from %s", loaded, args.state)
 
-    link = PtyLink(args.link)
+    link = PtyLink(args.link, initial_baud=baud)
     server = BusServer(
         bus, link, wire_timing=args.wire_timing, default_baud=baud, faults=faults, seed=seed, clock=clock
     )

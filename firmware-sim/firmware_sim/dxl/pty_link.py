@@ -41,6 +41,9 @@ _SPEEDS: dict[int, int] = {
 }
 
 
+_CODES = {bps: code for code, bps in _SPEEDS.items()}
+
+
 def speed_of(code: int) -> int | None:
     """Bits per second for a termios speed constant, or None when it names no fixed rate."""
     return _SPEEDS.get(code)
@@ -54,11 +57,23 @@ class PtyLink:
     and writes on the master are non-blocking; the caller waits with ``poll`` on ``fileno()``.
     """
 
-    def __init__(self, path: str | os.PathLike[str]) -> None:
+    def __init__(self, path: str | os.PathLike[str], initial_baud: int | None = None) -> None:
         self.path = Path(path)
+        # The terminal speed a new pty starts with (38400 otherwise): the servos' own baud, so a host that
+        # writes raw bytes without configuring the line (os.open, no termios) is heard, as it would be on a
+        # bus whose adapter already runs at the servos' rate. A host that sets another baud is not heard.
+        self.initial_baud = initial_baud
         self._master: int | None = None
         self._slave: int | None = None
         self._device: str | None = None
+
+    def _set_initial_speed(self, slave: int) -> None:
+        code = _CODES.get(self.initial_baud) if self.initial_baud is not None else None
+        if code is None:
+            return  # no B-constant for this rate: the pty keeps its default until the host sets one
+        attrs = termios.tcgetattr(slave)
+        attrs[4] = attrs[5] = code
+        termios.tcsetattr(slave, termios.TCSANOW, attrs)
 
     # -- life cycle ---------------------------------------------------------------------------------
     @property
@@ -89,6 +104,7 @@ class PtyLink:
         master, slave = os.openpty()
         try:
             tty.setraw(slave)
+            self._set_initial_speed(slave)
             os.set_blocking(master, False)
             device = os.ttyname(slave)
             tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")

@@ -5,6 +5,10 @@ from __future__ import annotations
 import errno
 import os
 import select
+import signal
+import subprocess
+import sys
+import tty
 from pathlib import Path
 
 import pytest
@@ -126,3 +130,43 @@ def test_host_baud_is_what_the_host_set_on_the_terminal(tmp_path: Path, baud: in
 def test_host_baud_is_none_when_closed_and_speed_of_rejects_unknown_codes(tmp_path: Path) -> None:
     assert PtyLink(tmp_path / "dxl").host_baud() is None
     assert speed_of(0o010000) is None
+
+
+def test_a_new_pty_starts_at_the_servos_baud_and_a_host_may_change_it(tmp_path: Path) -> None:
+    with PtyLink(tmp_path / "dxl", initial_baud=1_000_000) as link:
+        assert (
+            link.host_baud() == 1_000_000
+        )  # a host that never configures the line talks at the servos' rate
+        with serial.Serial(str(link.path), 57600):
+            assert link.host_baud() == 57600
+    with PtyLink(tmp_path / "dxl") as link:
+        assert link.host_baud() == 38400  # Linux's default for a new pty
+
+
+def test_a_raw_host_that_sets_no_baud_is_answered_by_the_cli_simulator(tmp_path: Path) -> None:
+    path = tmp_path / "dxl0"
+    proc = subprocess.Popen(
+        [str(Path(sys.executable).with_name("firmware-sim")), "dxl", "--ids", "1", "--link", str(path)],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert proc.stdout is not None
+        ready, _, _ = select.select([proc.stdout], [], [], 20.0)
+        assert ready and proc.stdout.readline().startswith("ready")
+        fd = os.open(path, os.O_RDWR | os.O_NOCTTY)
+        try:
+            tty.setraw(fd)  # raw mode only: the speed stays what the simulator set (57600, its default)
+            os.write(fd, bytes.fromhex("ff ff fd 00 01 03 00 01 19 4e"))  # ping ID 1 (e-manual)
+            reply = b""
+            while len(reply) < 14:
+                ready, _, _ = select.select([fd], [], [], 5.0)
+                assert ready, f"no reply, got {reply.hex(' ')}"
+                reply += os.read(fd, 64)
+            assert reply[:9] == bytes.fromhex("ff ff fd 00 01 07 00 55 00")
+            assert int.from_bytes(reply[9:11], "little") == 1060  # XL430-W250
+        finally:
+            os.close(fd)
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(10.0)
