@@ -31,21 +31,21 @@ if any(v in os.environ for v in _OPENBLAS_VARS) and "--keep-openblas-env" not in
     env["BENCH_ROTATION_UNSET"] = ",".join(f"{k}={v}" for k, v in removed.items())
     os.execve(sys.executable, [sys.executable, *sys.argv], env)
 
-import argparse  # noqa: E402
-import math  # noqa: E402
-import resource  # noqa: E402
-import statistics  # noqa: E402
-import subprocess  # noqa: E402
-import time  # noqa: E402
-from collections.abc import Callable, Sequence  # noqa: E402
-from pathlib import Path  # noqa: E402
+import argparse
+import math
+import resource
+import statistics
+import subprocess
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
 
-import numpy as np  # noqa: E402
-from scipy.spatial.transform import Rotation, Slerp  # noqa: E402
+import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
 
-from bridge.rotation.gimbal import pan_tilt_from_quat  # noqa: E402
-from bridge.rotation.interpolation import slerp  # noqa: E402
-from bridge.rotation.quaternion import Quat, angle_between, multiply, normalize, rotate  # noqa: E402
+from bridge.rotation.gimbal import pan_tilt_from_quat
+from bridge.rotation.interpolation import slerp
+from bridge.rotation.quaternion import Quat, angle_between, multiply, normalize, rotate
 
 PAN_TILT_SOURCE = "bridge.rotation.gimbal.pan_tilt_from_quat"
 
