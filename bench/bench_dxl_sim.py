@@ -81,7 +81,7 @@ def responder_main(table_file: str, link_path: str) -> int:
 
 
 # -- hosts ----------------------------------------------------------------------------------------------
-class RecordingPort(sdk.PortHandler):  # type: ignore[misc]
+class RecordingPort(sdk.PortHandler):
     """A PortHandler that notes every write and the bytes read after it (to build the baseline table)."""
 
     def __init__(self, name: str) -> None:

@@ -68,7 +68,7 @@ class SocketDevice:
         return list(NANO)
 
     def close(self) -> None:
-        pass
+        """Nothing to release: the benchmark owns the socket."""
 
 
 class SocketBackend:

@@ -192,10 +192,10 @@ def bench_batch(rounds: int, n: int) -> None:
     def ours() -> object:
         return slerp(q0, q1, T)
 
-    def theirs() -> object:
+    def theirs() -> Rotation:
         return Slerp([0.0, 1.0], pair)(T)
 
-    ref = theirs().as_quat(scalar_first=True)  # type: ignore[attr-defined]
+    ref = theirs().as_quat(scalar_first=True)
     mine = ours()
     assert isinstance(mine, np.ndarray)
     worst = float(np.max(angle_between(mine, ref)))

@@ -13,6 +13,7 @@ import sys
 import threading
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 import pytest
 from firmware_sim import cli as sim_cli
@@ -225,8 +226,8 @@ def test_replay_ctrl_c_mid_write_leaves_no_partial_csv(
 
     real = replay.write_csv
 
-    def interrupted(samples: object, fh: object) -> None:
-        real(samples, fh)  # type: ignore[arg-type]
+    def interrupted(samples: Any, fh: Any) -> None:
+        real(samples, fh)
         raise KeyboardInterrupt
 
     monkeypatch.setattr(replay, "write_csv", interrupted)
@@ -251,8 +252,7 @@ def test_replay_writes_into_a_fifo_without_replacing_it(
         )
     finally:
         if reader.is_alive():  # unblock the reader if nothing opened the FIFO for writing
-            with fifo.open("wb"):
-                pass
+            os.close(os.open(fifo, os.O_WRONLY))
         reader.join(timeout=10)
     assert (code, out, err) == (0, "", "")
     assert fifo.is_fifo()  # not replaced by a regular file (nor would /dev/null be)

@@ -20,6 +20,8 @@ class OneLineArgumentParser(argparse.ArgumentParser):
         text = " ".join(message.split())
         self.exit(2, f"{self.prog}: error: {text} (see '{self.prog} --help')\n")
 
+    # typeshed overloads parse_known_args on the namespace type; one plain signature is all argparse calls
+    # (the subparser action passes a Namespace or None), hence the override ignore.
     def parse_known_args(  # type: ignore[override]
         self, args: Sequence[str] | None = None, namespace: argparse.Namespace | None = None
     ) -> tuple[argparse.Namespace, list[str]]:

@@ -9,6 +9,7 @@ timestamped, in hid-recorder's text format (``R:``, ``N:``, ``I:``, ``E:`` lines
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 from pathlib import Path
@@ -177,47 +178,43 @@ def _record(args: argparse.Namespace) -> int:
     assert src.device is not None
     dev = src.device
     name = " ".join(s for s in (dev.manufacturer, dev.product) if s) or "unknown device"
-    fh: IO[str]
-    if str(args.out) == "-":
-        fh = sys.stdout
-    else:
-        try:
-            fh = open(args.out, "w", encoding="utf-8")  # noqa: SIM115 - closed in finally
-        except OSError as exc:
-            src.close()
-            from bridge.errors import InputError
+    with contextlib.ExitStack() as stack:  # unwinds in reverse: the summary, the file, the device
+        stack.callback(src.close)
+        fh: IO[str]
+        if str(args.out) == "-":
+            fh = sys.stdout
+        else:
+            try:
+                fh = stack.enter_context(open(args.out, "w", encoding="utf-8"))
+            except OSError as exc:
+                from bridge.errors import InputError
 
-            raise InputError(f"OUT {args.out}: cannot write: {exc.strerror or exc}") from None
-    first: list[float] = []
-    written = 0
+                raise InputError(f"OUT {args.out}: cannot write: {exc.strerror or exc}") from None
+        first: list[float] = []
+        written = 0
 
-    def handle(batch: Any, t0: float) -> int:
-        nonlocal written
-        if batch.lost:
-            fh.write("# input lost\n")
-        if batch.resumed and src.device is not None:
-            fh.write(f"# input resumed: {src.device.path_str}\n")
-        n = 0
-        for rep in batch.raw:
-            if args.count is not None and written >= args.count:
-                break
-            if not first:
-                first.append(rep.t)
-            fh.write(recorder_event(rep.t - first[0], rep.data))
-            written += 1
-            n += 1
-        fh.flush()
-        return n
+        def handle(batch: Any, t0: float) -> int:
+            nonlocal written
+            if batch.lost:
+                fh.write("# input lost\n")
+            if batch.resumed and src.device is not None:
+                fh.write(f"# input resumed: {src.device.path_str}\n")
+            n = 0
+            for rep in batch.raw:
+                if args.count is not None and written >= args.count:
+                    break
+                if not first:
+                    first.append(rep.t)
+                fh.write(recorder_event(rep.t - first[0], rep.data))
+                written += 1
+                n += 1
+            fh.flush()
+            return n
 
-    try:
+        stack.callback(lambda: print(f"recorded {written} reports to {args.out}", file=sys.stderr))
         fh.write(
             recorder_header(src.descriptor, name, dev.linux_bus, dev.vendor_id, dev.product_id, dev.path_str)
         )
         fh.flush()
         _loop(src, args, handle)
-    finally:
-        src.close()
-        if fh is not sys.stdout:
-            fh.close()
-        print(f"recorded {written} reports to {args.out}", file=sys.stderr)
     return 0

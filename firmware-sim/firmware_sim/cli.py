@@ -19,6 +19,8 @@ from firmware_sim.errors import SimInputError
 from firmware_sim.trackball import cli as trackball_cli
 
 
+# The same class as bridge/cli/_one_line.py, kept here on purpose: firmware-sim does not import bridge (the
+# simulators stand apart from the code they test).
 class OneLineArgumentParser(argparse.ArgumentParser):
     """Argument errors as one line (``firmware-sim dxl: error: argument --ids: ...``), exit code 2.
 
@@ -30,6 +32,8 @@ class OneLineArgumentParser(argparse.ArgumentParser):
         text = " ".join(message.split())
         self.exit(2, f"{self.prog}: error: {text} (see '{self.prog} --help')\n")
 
+    # typeshed overloads parse_known_args on the namespace type; one plain signature is all argparse calls
+    # (the subparser action passes a Namespace or None), hence the override ignore.
     def parse_known_args(  # type: ignore[override]
         self, args: Sequence[str] | None = None, namespace: argparse.Namespace | None = None
     ) -> tuple[argparse.Namespace, list[str]]:

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import hidtools.hid
 import pytest
@@ -73,19 +75,30 @@ def _kernel_elecom_fixup(data: bytes) -> bytes:
 ORACLE_FIXUPS = {"elecom_huge_m_ht1urbk_056e_010c": _kernel_elecom_fixup}
 
 
-def _load(path: Path) -> tuple[PointerLayout, hidtools.hid.ReportDescriptor]:
+@dataclass(frozen=True)
+class Oracle:
+    """hid-tools' parse of a descriptor, and the vendor usages a quirk of ours maps to buttons."""
+
+    rd: hidtools.hid.ReportDescriptor
+    vendor_buttons: dict[int, int]
+
+    @property
+    def input_reports(self) -> Any:
+        return self.rd.input_reports
+
+
+def _load(path: Path) -> tuple[PointerLayout, Oracle]:
     data = read_descriptor_file(path)
     theirs = ORACLE_FIXUPS.get(path.stem, lambda d: d)(data)
     rd = hidtools.hid.ReportDescriptor.from_bytes(list(theirs))
-    rd.bridge_vendor_buttons = ORACLE_VENDOR_BUTTONS.get(path.stem, {})  # type: ignore[attr-defined]
-    return parse_pointer_layout(data), rd
+    return parse_pointer_layout(data), Oracle(rd, ORACLE_VENDOR_BUTTONS.get(path.stem, {}))
 
 
-def oracle(rd: hidtools.hid.ReportDescriptor, report: bytes, numbered: bool) -> PointerEvent:
+def oracle(rd: Oracle, report: bytes, numbered: bool) -> PointerEvent:
     """What hid-tools reads from ``report``: axes by usage, buttons by Button-page usage (OR-ed)."""
     rid = report[0] if numbered else -1
     rep = rd.input_reports[rid]
-    vendor_buttons = rd.bridge_vendor_buttons  # type: ignore[attr-defined]
+    vendor_buttons = rd.vendor_buttons
     values = {"dx": 0, "dy": 0, "wheel": 0, "hwheel": 0}
     buttons = 0
     for f in rep.fields:
@@ -118,7 +131,7 @@ def test_layout_offsets_match_hidtools_fields(path: Path) -> None:
     for rid, rl in layout.reports.items():
         rep = rd.input_reports[-1 if rid is None else rid]
         assert rl.length == rep.size
-        vendor = rd.bridge_vendor_buttons  # type: ignore[attr-defined]
+        vendor = rd.vendor_buttons
         theirs = sorted(
             (f.start, f.size, f.usage, f.logical_min < 0 and f.size > 1)
             for f in rep.fields

@@ -336,7 +336,7 @@ def test_joint_limits_validate_each_field() -> None:
     with pytest.raises(ValueError, match=r"^pan_max: expected a number of radians, got nan$"):
         JointLimits(pan_max=math.nan)
     with pytest.raises(ValueError, match=r"^tilt_min: expected a number of radians, got '1'$"):
-        JointLimits(tilt_min="1")  # type: ignore[arg-type]
+        JointLimits(tilt_min="1")  # deliberately not a float
 
 
 def test_joint_limits_clamp_contains_and_degrees() -> None:
@@ -349,7 +349,7 @@ def test_joint_limits_clamp_contains_and_degrees() -> None:
     assert not lim.contains(0.1, PI / 2 + 1e-12)
     assert not lim.contains(-3.0, 0.0)
     with pytest.raises(AttributeError):
-        lim.pan_min = 0.0  # type: ignore[misc]
+        lim.pan_min = 0.0  # frozen: assignment must fail
 
 
 def test_choose_pan_multi_turn_range_follows_the_reference() -> None:

@@ -307,10 +307,10 @@ ZERO = (0.0, 0.0, 0.0, 0.0)
     ids=["normalize", "inverse", "log", "power", "rotate", "angle_between_a", "angle_between_b"],
 )
 @pytest.mark.parametrize("batch", [False, True], ids=["scalar", "batch"])
-def test_zero_quaternion_raises(call: object, batch: bool) -> None:
+def test_zero_quaternion_raises(call: Callable[[Any], object], batch: bool) -> None:
     q: object = np.array([ZERO, qt.IDENTITY]) if batch else ZERO
     with pytest.raises(ValueError):
-        call(q)  # type: ignore[operator]
+        call(q)
 
 
 def test_normalize_rejects_non_finite() -> None:

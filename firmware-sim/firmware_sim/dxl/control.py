@@ -225,10 +225,10 @@ class ControlChannel:
 
     def open(self) -> None:
         try:
-            mode = os.lstat(self.path).st_mode
+            mode: int | None = os.lstat(self.path).st_mode
         except FileNotFoundError:
-            pass
-        else:
+            mode = None
+        if mode is not None:
             if not stat.S_ISSOCK(mode):
                 raise SimInputError(f"{self.path}: exists and is not a socket; refusing to replace it")
             self.path.unlink()

@@ -96,7 +96,7 @@ def start_sim(tmp_path: Path) -> Iterator[SimFactory]:
         channel = ControlChannel(
             control_path,
             server,
-            ControlCommands(server, lambda: bus.servos),  # type: ignore[attr-defined]
+            ControlCommands(server, lambda: bus.servos),
         )
         channel.open()
 
@@ -120,7 +120,7 @@ def start_sim(tmp_path: Path) -> Iterator[SimFactory]:
         assert not sim.thread.is_alive(), "simulator thread did not stop"
 
 
-class PatientPort(dynamixel_sdk.PortHandler):  # type: ignore[misc]
+class PatientPort(dynamixel_sdk.PortHandler):
     """The SDK's PortHandler, unchanged but for its reply timeout: a loaded test machine can stall the
     simulator past the stock ~34 ms, so transactions that must succeed get one more second. Tests that
     expect a timeout use ``with port.impatient():`` for the stock budget."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
+from typing import Any
 
 from firmware_sim.dxl.motor import (
     EXTENDED_POSITION_MODE,
@@ -23,7 +24,7 @@ from hypothesis import strategies as st
 MS = 1e-3
 
 
-def cfg(**kw: object) -> MotionSettings:
+def cfg(**kw: Any) -> MotionSettings:
     base = MotionSettings(
         operating_mode=POSITION_MODE,
         time_based=False,
@@ -36,7 +37,7 @@ def cfg(**kw: object) -> MotionSettings:
         velocity_limit=265,
         moving_threshold=10,
     )
-    return dataclasses.replace(base, **kw)  # type: ignore[arg-type]
+    return dataclasses.replace(base, **kw)
 
 
 def run(

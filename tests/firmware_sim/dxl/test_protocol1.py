@@ -100,10 +100,10 @@ class BusPort:
         return not self.rx
 
     def setPacketTimeout(self, packet_length: int) -> None:
-        pass
+        """No timeout to arm: every reply is already in memory."""
 
     def setPacketTimeoutMillis(self, msec: float) -> None:
-        pass
+        """No timeout to arm: every reply is already in memory."""
 
     def getBaudRate(self) -> int:
         return self.baud
