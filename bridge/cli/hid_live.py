@@ -18,7 +18,8 @@ from typing import IO, TYPE_CHECKING, Any
 from ._one_line import add_parser
 
 if TYPE_CHECKING:
-    from bridge.hid.source import Clock, HidBackend, HidrawSource
+    from bridge.clock import Clock
+    from bridge.hid.source import HidBackend, HidrawSource
 
 WAIT_SLICE_S = 0.5
 

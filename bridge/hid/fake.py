@@ -28,31 +28,12 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from bridge.clock import FakeClock
+
+__all__ = ["HIDRAW_BUFFER_SIZE", "FakeClock", "FakeDeviceSpec", "FakeHidBackend", "FakeHidDevice"]
+
 #: Reports hidraw queues per open file (drivers/hid/hidraw.c HIDRAW_BUFFER_SIZE); newer ones are dropped.
 HIDRAW_BUFFER_SIZE = 64
-
-
-class FakeClock:
-    """A monotonic clock that moves only when told to (``sleep`` advances it)."""
-
-    def __init__(self, start: float = 0.0) -> None:
-        self._now = start
-        self.sleeps: list[float] = []
-
-    def monotonic(self) -> float:
-        return self._now
-
-    def sleep(self, seconds: float) -> None:
-        self.sleeps.append(seconds)
-        self.advance(seconds)
-
-    def advance(self, seconds: float) -> None:
-        if seconds < 0:
-            raise ValueError(f"cannot go back in time ({seconds} s)")
-        self._now += seconds
-
-    def advance_to(self, t: float) -> None:
-        self._now = max(self._now, t)
 
 
 @dataclass

@@ -30,11 +30,11 @@ import contextlib
 import logging
 import math
 import os
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
+from bridge.clock import Clock, SystemClock
 from bridge.hid.decode import NotPointerReportError, PointerEvent, ReportError, decode
 from bridge.hid.descriptor import DescriptorError
 from bridge.hid.layout import PointerLayout, parse_pointer_layout
@@ -47,20 +47,6 @@ log = logging.getLogger(__name__)
 READ_SIZE = 4096
 #: Upper bound on reports read by one drain (a device can fill its queue faster than we empty it).
 MAX_REPORTS_PER_DRAIN = 4096
-
-
-class Clock(Protocol):
-    def monotonic(self) -> float: ...
-
-    def sleep(self, seconds: float) -> None: ...
-
-
-class SystemClock:
-    def monotonic(self) -> float:
-        return time.monotonic()
-
-    def sleep(self, seconds: float) -> None:
-        time.sleep(seconds)
 
 
 class HidDevice(Protocol):

@@ -1,0 +1,737 @@
+"""The rig configuration: one TOML file, read here and nowhere else.
+
+Every table and key is a field of a frozen dataclass below; the field's metadata holds its documentation,
+its unit and its valid range, and :func:`load_config` checks a file against them. An unknown key (with the
+nearest valid key as a suggestion), a wrong type, a value out of range or broken TOML is an
+:class:`~bridge.errors.InputError` naming the file and the key (``rig.toml: joints[1].max_deg: 200 is
+above the limit 180``), raised before any device is opened. Angles are degrees in the file and radians in
+the objects' derived properties (``*_rad``); the Dynamixel ticks are the servo layer's business.
+
+The defaults are the simulator rig of ``configs/default.toml`` (two XL430-W250 on one bus at 1 Mbit/s,
+pan ID 1 and tilt ID 2); a test keeps that file and these defaults equal. ``docs/config.md`` documents
+every key, as the example configs do.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import os
+import tomllib
+import types
+import typing
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal, TypeVar, get_args, get_origin
+
+from bridge.errors import InputError
+
+__all__ = [
+    "ACTIONS",
+    "MODELS",
+    "BusConfig",
+    "Config",
+    "InputConfig",
+    "JointConfig",
+    "MappingConfig",
+    "MotionConfig",
+    "PolicyConfig",
+    "PresetConfig",
+    "SocketConfig",
+    "default_config_path",
+    "dump_config",
+    "load_config",
+    "parse_action",
+    "parse_config",
+]
+
+#: The largest config file read (a config is a few kB; anything this big is not one).
+MAX_CONFIG_BYTES = 1 << 20
+
+#: Servo models the bus knows (control table, ticks per turn, protocol).
+MODELS = ("XL430-W250", "XM430-W350", "XC330-M288", "AX-12A")
+
+Axis = Literal["pan", "tilt", "roll"]
+Mode = Literal["arcball", "trackball", "rate", "euler"]
+MAPPING_MODES: tuple[str, ...] = get_args(Mode)
+
+#: Button and wheel actions (``docs/config.md``). ``NAME`` is a preset name, ``AXIS`` x, y or z.
+ACTIONS = (
+    "none",  # nothing
+    "drag",  # held: steer (with mapping.drag = "button")
+    "recenter",  # end the drag; the virtual cursor returns to the centre (the camera stays)
+    "home",  # glide to the home pose
+    "hold",  # toggle: ignore motion until pressed again
+    "fine",  # held: gain x mapping.fine_factor
+    "coarse",  # held: gain x mapping.coarse_factor
+    "next_mapping",  # cycle arcball -> trackball -> rate -> euler
+    "mapping:MODE",  # switch to that mapping
+    "store:NAME",  # store the current orientation as preset NAME
+    "recall:NAME",  # glide to preset NAME
+    "euler:AXIS",  # held: euler mapping turns about world x, y or z
+)
+
+
+def parse_action(text: str) -> tuple[str, str]:
+    """``"recall:a"`` -> ``("recall", "a")``, ``"home"`` -> ``("home", "")``; ``ValueError`` if unknown."""
+    kind, sep, arg = text.partition(":")
+    plain = {a for a in ACTIONS if ":" not in a}
+    with_arg = {a.partition(":")[0] for a in ACTIONS if ":" in a}
+    if not sep and kind in plain:
+        return kind, ""
+    if sep and kind in with_arg and arg:
+        if kind == "mapping" and arg not in MAPPING_MODES:
+            raise ValueError(f"unknown mapping {arg!r} (one of {', '.join(MAPPING_MODES)})")
+        if kind == "euler" and arg not in ("x", "y", "z"):
+            raise ValueError(f"euler axis must be x, y or z, got {arg!r}")
+        return kind, arg
+    hint = _suggest(text, [a for a in ACTIONS])
+    raise ValueError(f"unknown action {text!r}{hint} (one of {', '.join(ACTIONS)})")
+
+
+# --- field metadata -------------------------------------------------------------------------------------
+
+
+def _f(
+    default: Any,
+    doc: str,
+    *,
+    unit: str = "",
+    lo: float | None = None,
+    hi: float | None = None,
+    lo_open: bool = False,
+    check: Callable[[Any], str | None] | None = None,
+) -> Any:
+    """A config field: ``default``, its one-line ``doc``, ``unit`` and range ``[lo, hi]`` (``lo_open``:
+    ``lo`` excluded), and ``check`` returning an error text for a bad value."""
+    meta = {"doc": doc, "unit": unit, "lo": lo, "hi": hi, "lo_open": lo_open, "check": check}
+    if isinstance(default, (list, dict)):
+        return field(default_factory=lambda: default.copy(), metadata=meta)
+    if dataclasses.is_dataclass(default):
+        return field(default_factory=lambda: default, metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+def _check_selector(text: str) -> str | None:
+    from bridge.hid.select import parse_selector
+
+    try:
+        parse_selector(text)
+    except InputError as exc:
+        return str(exc)
+    return None
+
+
+def _check_model(text: str) -> str | None:
+    if text in MODELS:
+        return None
+    return f"unknown model {text!r}{_suggest(text, MODELS)} (one of {', '.join(MODELS)})"
+
+
+def _check_action(text: str) -> str | None:
+    try:
+        parse_action(text)
+    except ValueError as exc:
+        return str(exc)
+    return None
+
+
+def _check_watchdog(ms: int) -> str | None:
+    return None if ms % 20 == 0 else f"{ms} is not a multiple of 20 ms (the Bus Watchdog counts 20 ms units)"
+
+
+def _check_return_delay(us: int) -> str | None:
+    return None if us % 2 == 0 else f"{us} is odd (Return Delay Time counts 2 us units)"
+
+
+def _check_direction(d: int) -> str | None:
+    return None if d in (1, -1) else f"must be 1 or -1, got {d}"
+
+
+def _check_socket_mode(mode: int) -> str | None:
+    if mode & 0o007:
+        return f"{mode:#o} gives other users access; the control socket is for its owner and group only"
+    return None
+
+
+# --- the tables -----------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class BusConfig:
+    """``[bus]``: the serial bus the servos are on."""
+
+    port: str = _f("/tmp/dxl0", "serial device or pyserial URL (spy://..., rfc2217://...) of the bus")
+    baud: int = _f(
+        1_000_000,
+        "bit rate of the bus (the servos' Baud Rate must match)",
+        unit="bit/s",
+        lo=9600,
+        hi=4_500_000,
+    )
+    protocol: int = _f(2, "Dynamixel protocol version: 2 (X-series) or 1 (AX-series)", lo=1, hi=2)
+    usb_latency_ms: float = _f(
+        1.0,
+        "USB adapter latency timer (FTDI: 16 by default, 1 with the udev rule)",
+        unit="ms",
+        lo=0.0,
+        hi=255.0,
+    )
+    return_delay_us: int = _f(
+        0,
+        "Return Delay Time written to every servo at setup",
+        unit="us",
+        lo=0,
+        hi=508,
+        check=_check_return_delay,
+    )
+    watchdog_ms: int = _f(
+        100,
+        "Bus Watchdog: servos stop when the host is silent this long (0 = off)",
+        unit="ms",
+        lo=0,
+        hi=2540,
+        check=_check_watchdog,
+    )
+    fast_read: bool = _f(True, "read present state with Fast Sync Read (falls back to Sync Read)")
+    fallback_after: int = _f(
+        3, "consecutive failed Fast Sync Reads before falling back to Sync Read", lo=1, hi=1000
+    )
+    retry_fast_after_s: float = _f(
+        10.0, "after a fallback, try Fast Sync Read again after this long", unit="s", lo=0.1, hi=3600.0
+    )
+    error_poll_hz: float = _f(
+        5.0,
+        "how often Hardware Error Status is polled (group reads drop the Alert bit)",
+        unit="Hz",
+        lo=0.1,
+        hi=100.0,
+    )
+    reconnect_max_s: float = _f(
+        2.0, "longest wait between reconnect attempts after the port vanished", unit="s", lo=0.05, hi=2.0
+    )
+
+
+@dataclass(frozen=True)
+class JointConfig:
+    """``[[joints]]``: one servo and the joint it drives."""
+
+    name: str = _f("pan", "name of the joint (in logs, telemetry and `bridge servo`)")
+    id: int = _f(1, "servo ID on the bus", lo=0, hi=252)
+    axis: Axis = _f("pan", "which rotation the joint makes: pan, tilt or roll")
+    model: str = _f(
+        "XL430-W250", "servo model (checked against the model number at setup)", check=_check_model
+    )
+    direction: int = _f(
+        1, "+1: a positive angle is a positive tick change; -1 reverses", check=_check_direction
+    )
+    zero_tick: int = _f(2048, "tick at joint angle 0", lo=-1_048_575, hi=1_048_575)
+    min_deg: float = _f(-170.0, "lowest joint angle ever commanded", unit="deg", lo=-92160.0, hi=92160.0)
+    max_deg: float = _f(170.0, "highest joint angle ever commanded", unit="deg", lo=-92160.0, hi=92160.0)
+    mode: Literal["position", "extended_position"] = _f(
+        "position", "operating mode: position (one turn) or extended_position (multi-turn, +-256 turns)"
+    )
+    profile_velocity_deg_s: float = _f(
+        0.0,
+        "servo's own Profile Velocity (0 = none: the daemon shapes motion)",
+        unit="deg/s",
+        lo=0.0,
+        hi=10000.0,
+    )
+    profile_acceleration_deg_s2: float = _f(
+        0.0, "servo's own Profile Acceleration (0 = none)", unit="deg/s^2", lo=0.0, hi=1e6
+    )
+    shutdown: list[str] = _f(
+        ["overheating", "electrical_shock", "overload"],
+        "hardware errors that switch the servo's torque off (Shutdown register)",
+    )
+
+    @property
+    def min_rad(self) -> float:
+        return _rad(self.min_deg)
+
+    @property
+    def max_rad(self) -> float:
+        return _rad(self.max_deg)
+
+
+SHUTDOWN_BITS = {"input_voltage": 0, "overheating": 2, "encoder": 3, "electrical_shock": 4, "overload": 5}
+
+
+def _default_joints() -> list[JointConfig]:
+    return [
+        JointConfig(name="pan", id=1, axis="pan", min_deg=-170.0, max_deg=170.0),
+        JointConfig(name="tilt", id=2, axis="tilt", min_deg=-60.0, max_deg=85.0),
+    ]
+
+
+@dataclass(frozen=True)
+class MotionConfig:
+    """``[motion]``: the control loop and the limits the command obeys."""
+
+    rate_hz: float = _f(200.0, "control rate: ticks per second between reports", unit="Hz", lo=1.0, hi=2000.0)
+    max_speed_deg_s: float = _f(
+        180.0, "highest angular speed of the camera", unit="deg/s", lo=0.0, hi=100000.0, lo_open=True
+    )
+    max_accel_deg_s2: float = _f(
+        1440.0, "highest angular acceleration of the camera", unit="deg/s^2", lo=0.0, hi=1e7, lo_open=True
+    )
+    approach_speed_deg_s: float = _f(
+        45.0,
+        "replay: speed of the ramp to the first keyframe",
+        unit="deg/s",
+        lo=0.0,
+        hi=100000.0,
+        lo_open=True,
+    )
+    arrival_timeout_s: float = _f(
+        3.0, "replay: how long to wait for the servos to arrive at the end", unit="s", lo=0.0, hi=600.0
+    )
+    home_pan_deg: float = _f(0.0, "pan of the home pose", unit="deg", lo=-92160.0, hi=92160.0)
+    home_tilt_deg: float = _f(0.0, "tilt of the home pose", unit="deg", lo=-90.0, hi=90.0)
+    home_at_start: bool = _f(False, "glide to the home pose at start (else start where the servos are)")
+
+
+@dataclass(frozen=True)
+class InputConfig:
+    """``[input]``: the trackball."""
+
+    device: str = _f(
+        "usage:mouse",
+        "HID selector: VID:PID[:SERIAL], serial:S, path:/dev/hidrawN, name:N, usage:mouse",
+        check=_check_selector,
+    )
+
+
+@dataclass(frozen=True)
+class MappingConfig:
+    """``[mapping]``: how ball motion becomes a target orientation."""
+
+    mode: Mode = _f("arcball", "arcball (Shoemake), trackball (Gortler/Bell), rate (spring stick) or euler")
+    counts_per_unit: float = _f(
+        4000.0, "counts that move the virtual cursor one ball radius (gain)", unit="counts", lo=1.0, hi=1e7
+    )
+    projection: Literal["sphere", "bell"] = _f("sphere", "ball projection: sphere (Shoemake) or bell (Bell)")
+    invert_x: bool = _f(False, "reverse horizontal motion")
+    invert_y: bool = _f(False, "reverse vertical motion")
+    grab_world: bool = _f(False, "the scene follows the ball (drag right: camera pans left)")
+    deadband: int = _f(
+        1, "per report, an axis moving this many counts or fewer is ignored", unit="counts", lo=0, hi=1000
+    )
+    curve: float = _f(
+        1.0, "acceleration curve exponent: 1 linear; above 1 fast motion turns more", lo=0.2, hi=4.0
+    )
+    curve_ref_counts_s: float = _f(
+        2000.0, "ball speed at which the curve's factor is 1", unit="counts/s", lo=1.0, hi=1e7
+    )
+    drag: Literal["idle", "button"] = _f("idle", "what starts a drag: idle (any motion) or button (held)")
+    idle_end_s: float = _f(0.3, "a drag ends after this long without motion", unit="s", lo=0.01, hi=60.0)
+    anchor_radius: float = _f(
+        0.8, "re-anchor the drag before the cursor reaches this radius (ball units)", lo=0.05, hi=0.99
+    )
+    fine_factor: float = _f(0.25, "gain factor while a 'fine' button is held", lo=0.001, hi=1000.0)
+    coarse_factor: float = _f(3.0, "gain factor while a 'coarse' button is held", lo=0.001, hi=1000.0)
+    rate_max_deg_s: float = _f(
+        90.0, "rate mode: angular speed at full stick", unit="deg/s", lo=0.0, hi=100000.0, lo_open=True
+    )
+    rate_return_s: float = _f(
+        0.15, "rate mode: time constant of the stick's spring back to centre", unit="s", lo=0.001, hi=60.0
+    )
+    rate_deadzone: float = _f(
+        0.05, "rate mode: stick offset (ball units) that still means zero speed", lo=0.0, hi=0.9
+    )
+
+
+@dataclass(frozen=True)
+class PresetConfig:
+    """``[presets.NAME]``: a named pose to recall."""
+
+    pan_deg: float = _f(0.0, "pan of the preset", unit="deg", lo=-92160.0, hi=92160.0)
+    tilt_deg: float = _f(0.0, "tilt of the preset", unit="deg", lo=-90.0, hi=90.0)
+    roll_deg: float = _f(0.0, "roll of the preset (three-axis rigs)", unit="deg", lo=-92160.0, hi=92160.0)
+
+
+@dataclass(frozen=True)
+class PolicyConfig:
+    """``[policy]``: what the daemon does when things go wrong, and when it stops."""
+
+    input_lost: Literal["hold", "neutral"] = _f(
+        "hold", "trackball gone: hold, or glide to home after a timeout"
+    )
+    input_lost_timeout_s: float = _f(
+        1.0, "with input_lost = neutral: how long before gliding home", unit="s", lo=0.0, hi=3600.0
+    )
+    hardware_error: Literal["hold", "reboot"] = _f(
+        "hold", "a servo reports a hardware error: hold the other joints, or reboot it (rate-limited)"
+    )
+    reboot_min_interval_s: float = _f(
+        30.0, "at most one reboot per servo in this time", unit="s", lo=1.0, hi=86400.0
+    )
+    shutdown: Literal["hold", "torque_off"] = _f(
+        "hold", "on SIGINT/SIGTERM: hold position or switch torque off"
+    )
+
+
+@dataclass(frozen=True)
+class SocketConfig:
+    """``[socket]``: the local control and telemetry socket (Unix socket, JSON lines)."""
+
+    enabled: bool = _f(True, "serve the control socket")
+    path: str = _f(
+        "", "socket path; empty: $XDG_RUNTIME_DIR/bridge/control.sock, else /tmp/bridge-UID/control.sock"
+    )
+    mode: int = _f(
+        0o660, "file mode of the socket (owner and group only)", lo=0, hi=0o777, check=_check_socket_mode
+    )
+    telemetry_hz: float = _f(
+        50.0, "rate of the telemetry stream (`bridge ctl watch`)", unit="Hz", lo=0.1, hi=1000.0
+    )
+
+    def resolved_path(self) -> Path:
+        """The socket path, with the empty default resolved for this user."""
+        if self.path:
+            return Path(self.path).expanduser()
+        runtime = os.environ.get("XDG_RUNTIME_DIR")
+        if runtime:
+            return Path(runtime) / "bridge" / "control.sock"
+        return Path(f"/tmp/bridge-{os.getuid()}") / "control.sock"
+
+
+@dataclass(frozen=True)
+class Config:
+    """The whole file. ``source`` is where it came from (``<defaults>`` when built in)."""
+
+    bus: BusConfig = _f(BusConfig(), "the serial bus")
+    joints: list[JointConfig] = _f(_default_joints(), "the joints, one table per servo")
+    motion: MotionConfig = _f(MotionConfig(), "control rate and limits")
+    input: InputConfig = _f(InputConfig(), "the trackball")
+    mapping: MappingConfig = _f(MappingConfig(), "how motion becomes orientation")
+    buttons: dict[str, str] = _f(
+        {"1": "fine", "2": "home", "3": "hold", "4": "store:a", "5": "recall:a"},
+        "HID button number -> action",
+        check=None,
+    )
+    wheel: dict[str, str] = _f(
+        {"up": "none", "down": "none", "left": "none", "right": "none"},
+        "wheel direction (up, down, left, right) -> action",
+    )
+    presets: dict[str, PresetConfig] = _f({}, "named poses (home is [motion] home_*)")
+    policy: PolicyConfig = _f(PolicyConfig(), "fault and shutdown policies")
+    socket: SocketConfig = _f(SocketConfig(), "control and telemetry socket")
+    source: str = field(default="<defaults>", compare=False, metadata={"internal": True})
+
+    def joint(self, axis: str) -> JointConfig | None:
+        """The joint driving ``axis`` (pan, tilt or roll), if the rig has one."""
+        return next((j for j in self.joints if j.axis == axis), None)
+
+    @property
+    def has_roll(self) -> bool:
+        return self.joint("roll") is not None
+
+    def with_overrides(self, *, port: str | None = None, baud: int | None = None) -> Config:
+        """The config with the CLI's ``--port``/``--baud`` applied (checked like the file's values)."""
+        bus = self.bus
+        if port is not None:
+            if not port:
+                raise InputError("--port: must not be empty")
+            bus = dataclasses.replace(bus, port=port)
+        if baud is not None:
+            _check_range(baud, BusConfig, "baud", "--baud")
+            bus = dataclasses.replace(bus, baud=baud)
+        return dataclasses.replace(self, bus=bus)
+
+
+_WHEEL_KEYS = ("up", "down", "left", "right")
+
+
+def _rad(deg: float) -> float:
+    if deg == 90.0:
+        return math.pi / 2
+    if deg == -90.0:
+        return -math.pi / 2
+    return math.radians(deg)
+
+
+# --- loading --------------------------------------------------------------------------------------------
+
+
+def default_config_path() -> Path | None:
+    """``configs/default.toml`` of the checkout this package runs from, or of the working directory."""
+    here = Path(__file__).resolve().parent.parent / "configs" / "default.toml"
+    if here.is_file():
+        return here
+    cwd = Path.cwd() / "configs" / "default.toml"
+    return cwd if cwd.is_file() else None
+
+
+def load_config(path: str | os.PathLike[str]) -> Config:
+    """Read and check the TOML file at ``path``; :class:`InputError` names the file and the key."""
+    p = Path(path)
+    name = os.fspath(path)
+    try:
+        if p.is_dir():
+            raise InputError(f"{name}: is a directory, not a config file")
+        with p.open("rb") as fh:
+            data = fh.read(MAX_CONFIG_BYTES + 1)
+    except FileNotFoundError:
+        raise InputError(f"{name}: no such file") from None
+    except OSError as exc:
+        raise InputError(f"{name}: cannot read: {exc.strerror or exc}") from None
+    if len(data) > MAX_CONFIG_BYTES:
+        raise InputError(f"{name}: larger than {MAX_CONFIG_BYTES} bytes; not a config file")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{name}: not UTF-8 text (byte {exc.start})") from None
+    return parse_config(text, name)
+
+
+def parse_config(text: str, source: str = "<config>") -> Config:
+    """Parse and check config text; ``source`` names it in errors."""
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{source}: not valid TOML: {exc}") from None
+    cfg = _build(Config, raw, source, "")
+    cfg = dataclasses.replace(cfg, source=source)
+    _check_whole(cfg, source)
+    return cfg
+
+
+T = TypeVar("T")
+
+
+def _suggest(key: str, valid: Sequence[str]) -> str:
+    near = difflib.get_close_matches(key, list(valid), n=1, cutoff=0.6)
+    return f" (did you mean {near[0]!r}?)" if near else ""
+
+
+def _where(source: str, path: str) -> str:
+    return f"{source}: {path}" if path else source
+
+
+def _type_name(tp: Any) -> str:
+    origin = get_origin(tp)
+    if origin is Literal:
+        return " or ".join(repr(a) for a in get_args(tp))
+    if origin in (list, Sequence):
+        return "an array"
+    if origin in (dict, Mapping):
+        return "a table"
+    if dataclasses.is_dataclass(tp):
+        return "a table"
+    return {bool: "true or false", int: "an integer", float: "a number", str: "a string"}.get(tp, str(tp))
+
+
+def _describe(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, dict):
+        return "a table"
+    if isinstance(value, list):
+        return "an array"
+    if isinstance(value, str):
+        return f"the string {value!r}"
+    return repr(value)
+
+
+def _build(cls: type[T], raw: Any, source: str, path: str) -> T:
+    if not isinstance(raw, dict):
+        raise InputError(f"{_where(source, path)}: expected a table, got {_describe(raw)}")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls) if not f.metadata.get("internal")}  # type: ignore[arg-type]
+    for key in raw:
+        if key not in fields:
+            where = _where(source, f"{path}.{key}" if path else key)
+            raise InputError(f"{where}: unknown key{_suggest(key, list(fields))}")
+    values: dict[str, Any] = {}
+    for name, f in fields.items():
+        if name not in raw:
+            continue
+        key_path = f"{path}.{name}" if path else name
+        values[name] = _value(hints[name], raw[name], source, key_path, f)
+    return cls(**values)
+
+
+def _value(tp: Any, value: Any, source: str, path: str, f: dataclasses.Field[Any] | None) -> Any:
+    where = _where(source, path)
+    origin = get_origin(tp)
+    if origin is types.UnionType or origin is typing.Union:
+        raise TypeError(f"unsupported config type at {path}")
+    if dataclasses.is_dataclass(tp):
+        return _build(tp, value, source, path)  # type: ignore[arg-type]
+    if origin is list:
+        (item,) = get_args(tp)
+        if not isinstance(value, list):
+            raise InputError(f"{where}: expected {_type_name(tp)}, got {_describe(value)}")
+        return [_value(item, v, source, f"{path}[{i}]", None) for i, v in enumerate(value)]
+    if origin is dict:
+        _, item = get_args(tp)
+        if not isinstance(value, dict):
+            raise InputError(f"{where}: expected a table, got {_describe(value)}")
+        return {k: _value(item, v, source, f"{path}.{k}", None) for k, v in value.items()}
+    if origin is Literal:
+        choices = get_args(tp)
+        if value not in choices or isinstance(value, bool):
+            hint = _suggest(value, [str(c) for c in choices]) if isinstance(value, str) else ""
+            raise InputError(
+                f"{where}: {_describe(value)} is not one of {', '.join(map(str, choices))}{hint}"
+            )
+        return value
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise InputError(f"{where}: expected true or false, got {_describe(value)}")
+    elif tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise InputError(f"{where}: expected an integer, got {_describe(value)}")
+    elif tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise InputError(f"{where}: expected a number, got {_describe(value)}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise InputError(f"{where}: expected a finite number, got {value!r}")
+    elif tp is str:
+        if not isinstance(value, str):
+            raise InputError(f"{where}: expected a string, got {_describe(value)}")
+    else:
+        raise TypeError(f"unsupported config type {tp!r} at {path}")
+    if f is not None:
+        _check_meta(value, f.metadata, where)
+    return value
+
+
+def _check_meta(value: Any, meta: Mapping[str, Any], where: str) -> None:
+    lo, hi, unit = meta.get("lo"), meta.get("hi"), meta.get("unit") or ""
+    u = f" {unit}" if unit else ""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        if lo is not None and (value < lo or (meta.get("lo_open") and value == lo)):
+            rel = "must be above" if meta.get("lo_open") else "is below the minimum"
+            raise InputError(f"{where}: {value!r}{u} {rel} {lo!r}{u}")
+        if hi is not None and value > hi:
+            raise InputError(f"{where}: {value!r}{u} is above the maximum {hi!r}{u}")
+    check = meta.get("check")
+    if check is not None:
+        problem = check(value)
+        if problem:
+            raise InputError(f"{where}: {problem}")
+
+
+def _check_range(value: Any, cls: type, name: str, where: str) -> None:
+    f = next(f for f in dataclasses.fields(cls) if f.name == name)
+    _check_meta(value, f.metadata, where)
+
+
+def _check_whole(cfg: Config, source: str) -> None:
+    """Rules across keys: joints, actions, presets."""
+    if not cfg.joints:
+        raise InputError(f"{source}: joints: at least one joint is needed")
+    for what in ("id", "name", "axis"):
+        first: dict[object, int] = {}
+        for i, j in enumerate(cfg.joints):
+            value = getattr(j, what)
+            if value in first:
+                raise InputError(
+                    f"{source}: joints[{i}].{what}: {value!r} is already used by joints[{first[value]}]"
+                )
+            first[value] = i
+    for i, j in enumerate(cfg.joints):
+        where = f"{source}: joints[{i}]"
+        if not j.min_deg < j.max_deg:
+            raise InputError(f"{where}.min_deg: {j.min_deg!r} must be below max_deg {j.max_deg!r}")
+        if j.axis == "tilt" and not (j.min_deg >= -90.0 and j.max_deg <= 90.0):
+            raise InputError(
+                f"{where}: a tilt joint's limits must lie within [-90, 90] deg (tilt is elevation)"
+            )
+        if j.mode == "position" and j.max_deg - j.min_deg > 360.0:
+            raise InputError(
+                f"{where}.max_deg: limits span {j.max_deg - j.min_deg:g} deg, more than the one turn of "
+                'position mode; use mode = "extended_position"'
+            )
+        if (cfg.bus.protocol == 1) != (j.model == "AX-12A"):
+            raise InputError(
+                f"{where}.model: {j.model} speaks Protocol {1 if j.model == 'AX-12A' else 2.0:g} but "
+                f"bus.protocol is {cfg.bus.protocol}"
+            )
+        if j.model == "AX-12A" and j.mode != "position":
+            raise InputError(f"{where}.mode: the AX-12A has no extended position mode")
+        for k, name in enumerate(j.shutdown):
+            if name not in SHUTDOWN_BITS:
+                hint = _suggest(name, list(SHUTDOWN_BITS))
+                raise InputError(
+                    f"{where}.shutdown[{k}]: unknown hardware error {name!r}{hint}"
+                    f" (one of {', '.join(SHUTDOWN_BITS)})"
+                )
+    if cfg.joint("pan") is None or cfg.joint("tilt") is None:
+        raise InputError(f"{source}: joints: a pan joint and a tilt joint are needed")
+    for key, action in cfg.buttons.items():
+        if not (key.isdigit() and 1 <= int(key) <= 32):
+            raise InputError(f"{source}: buttons.{key}: button numbers are 1 to 32")
+        try:
+            parse_action(action)
+        except ValueError as exc:
+            raise InputError(f"{source}: buttons.{key}: {exc}") from None
+    for key, action in cfg.wheel.items():
+        if key not in _WHEEL_KEYS:
+            raise InputError(f"{source}: wheel.{key}: unknown key{_suggest(key, _WHEEL_KEYS)}")
+        try:
+            parse_action(action)
+        except ValueError as exc:
+            raise InputError(f"{source}: wheel.{key}: {exc}") from None
+    for name in cfg.presets:
+        if not name or not all(c.isalnum() or c in "-_" for c in name):
+            raise InputError(f"{source}: presets.{name}: preset names are letters, digits, - and _")
+
+
+# --- writing --------------------------------------------------------------------------------------------
+
+
+def dump_config(cfg: Config) -> str:
+    """The configuration as TOML (every key, defaults included), as ``--print-config`` shows it."""
+    lines = [f"# merged configuration (from {cfg.source})"]
+
+    def emit_table(header: str, obj: Any) -> None:
+        lines.append("")
+        lines.append(header)
+        for f in dataclasses.fields(obj):
+            if f.metadata.get("internal"):
+                continue
+            value = getattr(obj, f.name)
+            text = f"{value:#o}" if f.name == "mode" and isinstance(value, int) else _toml_value(value)
+            lines.append(f"{f.name} = {text}")
+
+    for f in dataclasses.fields(cfg):
+        if f.metadata.get("internal"):
+            continue
+        value = getattr(cfg, f.name)
+        if dataclasses.is_dataclass(value):
+            emit_table(f"[{f.name}]", value)
+        elif f.name == "joints":
+            for j in value:
+                emit_table("[[joints]]", j)
+        elif f.name == "presets":
+            for name, preset in value.items():
+                emit_table(f"[presets.{_toml_key(name)}]", preset)
+        else:
+            lines.append("")
+            lines.append(f"[{f.name}]")
+            for k, v in value.items():
+                lines.append(f"{_toml_key(k)} = {_toml_value(v)}")
+    return "\n".join(lines) + "\n"
+
+
+def _toml_key(k: str) -> str:
+    return k if k and all(c.isalnum() or c in "-_" for c in k) else _toml_value(k)
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {v!r} as TOML")
