@@ -5,6 +5,7 @@ Pure and batch: times and quaternions are numpy arrays, one vectorised interpola
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 from typing import Literal
@@ -103,3 +104,47 @@ def sample(keyframes: Keyframes, rate_hz: float, interp: Interp = "slerp", unwra
     pt = pan_tilt_from_quat(q, half_open=unwrap)
     pan = unwrap_pan(pt[..., 0]) if unwrap else pt[..., 0].copy()
     return Samples(t=t, q=q, pan=pan, tilt=pt[..., 1].copy())
+
+
+class Tour:
+    """A tour evaluated one time at a time (the live replay's per-tick path; the same curve as
+    :func:`sample`). Times outside the keyframes give the first or the last key."""
+
+    def __init__(self, keyframes: Keyframes, interp: Interp = "slerp") -> None:
+        if interp not in INTERPOLATIONS:
+            raise ValueError(f"unknown interpolation {interp!r}")
+        self.interp = interp
+        self.times = tuple(float(t) for t in keyframes.times)
+        keys = np.asarray(keyframes.quats, dtype=np.float64)
+        self._ctrl: list[tuple[float, float, float, float]] = []
+        if interp == "squad" and len(self.times) > 1:
+            keys = make_continuous(keys)
+            self._ctrl = [_quat(c) for c in squad_controls(keys, np.asarray(self.times))]
+        self.keys = [_quat(k) for k in keys]
+
+    @property
+    def start(self) -> float:
+        return self.times[0]
+
+    @property
+    def end(self) -> float:
+        return self.times[-1]
+
+    def at(self, t: float) -> tuple[float, float, float, float]:
+        times = self.times
+        if len(times) == 1 or t <= times[0]:
+            return self.keys[0]
+        if t >= times[-1]:
+            return self.keys[-1]
+        i = bisect.bisect_right(times, t) - 1
+        alpha = (t - times[i]) / (times[i + 1] - times[i])
+        a, b = self.keys[i], self.keys[i + 1]
+        if self.interp == "slerp":
+            return slerp(a, b, alpha)
+        if self.interp == "nlerp":
+            return nlerp(a, b, alpha)
+        return squad(a, b, self._ctrl[i], self._ctrl[i + 1], alpha)
+
+
+def _quat(row: Array) -> tuple[float, float, float, float]:
+    return (float(row[0]), float(row[1]), float(row[2]), float(row[3]))

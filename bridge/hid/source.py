@@ -339,6 +339,16 @@ class HidrawSource:
         self._open_device(found[0])
         self._opened = True
 
+    def open_later(self) -> None:
+        """Like :meth:`open`, but a device that is not there yet is waited for: ``wait``/``drain``
+        scan for it with the backoff, and the batch that finds it says ``resumed``."""
+        try:
+            self.open()
+        except DeviceNotFoundError:
+            self._opened = True
+            self._next_scan = self._clock.monotonic() + self._backoff.next_delay()
+            log.warning("no HID device matches %s yet; waiting for it", self.selector)
+
     def close(self) -> None:
         if self._dev is not None:
             self._dev.close()

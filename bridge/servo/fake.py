@@ -175,10 +175,12 @@ class FakeServoBus:
             if not self.torque[i]:
                 continue
             err = self.goals[i] - self.positions[i]
-            step = self.speed * dt
+            step = math.inf if math.isinf(self.speed) else self.speed * dt
             if abs(err) <= step:
                 self.positions[i] = self.goals[i]
             else:
                 self.positions[i] += math.copysign(step, err)
             if dt > 0:
                 self._velocity[i] = (err if abs(err) <= step else math.copysign(step, err)) / dt
+            elif err:
+                self._velocity[i] = math.copysign(math.inf, err)

@@ -1,0 +1,138 @@
+"""What the control step consumes: input reports, pointer drags, commands and servo readings.
+
+Counts are raw HID signs (``dy > 0``: the ball rolled toward you); the step turns them into cursor
+motion (cursor up = ball rolled away). Angles are rad, joints ``(pan, tilt, roll)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+from bridge.rotation.quaternion import Quat
+
+__all__ = [
+    "ClearHold",
+    "Event",
+    "Goto",
+    "Home",
+    "InputLost",
+    "InputResumed",
+    "Motion",
+    "Pointer",
+    "Present",
+    "Recall",
+    "Recenter",
+    "SetHold",
+    "SetMapping",
+    "Store",
+]
+
+
+@dataclass(frozen=True, slots=True)
+class Motion:
+    """One batch of trackball reports: per-report ``(dx, dy)`` counts, the summed wheels, the button
+    state after the batch (bit n-1 = button n) and the buttons that went down/up within it."""
+
+    counts: tuple[tuple[int, int], ...] = ()
+    wheel: int = 0
+    hwheel: int = 0
+    buttons: int = 0
+    pressed: int = 0
+    released: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class Pointer:
+    """An absolute pointer on a virtual ball (a browser drag), in ball units (radius 1, y up)."""
+
+    phase: Literal["down", "move", "up"]
+    x: float = 0.0
+    y: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class InputLost:
+    """The trackball went away (unplugged, or the remote operator's heartbeat stopped)."""
+
+
+@dataclass(frozen=True, slots=True)
+class InputResumed:
+    """The trackball is back."""
+
+
+@dataclass(frozen=True, slots=True)
+class Present:
+    """A servo reading: joint angles in config joint order (``None``: this read failed).
+
+    ``restarted``: setup ran again (reconnect, reboot): target and command restart from here.
+    ``faulted``: config joint indices that are shut down by a hardware error.
+    """
+
+    positions: tuple[float, ...] | None
+    restarted: bool = False
+    faulted: frozenset[int] = frozenset()
+
+
+@dataclass(frozen=True, slots=True)
+class Goto:
+    """Set the target: joints (any of pan/tilt/roll; ``None`` keeps that joint's target) or a quaternion."""
+
+    pan: float | None = None
+    tilt: float | None = None
+    roll: float | None = None
+    q: Quat | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class Home:
+    """Glide to the home pose."""
+
+
+@dataclass(frozen=True, slots=True)
+class Recall:
+    name: str
+
+
+@dataclass(frozen=True, slots=True)
+class Store:
+    name: str
+
+
+@dataclass(frozen=True, slots=True)
+class Recenter:
+    """End the drag; the virtual cursor returns to the centre."""
+
+
+@dataclass(frozen=True, slots=True)
+class SetHold:
+    """Hold on/off (``None`` toggles): while held, ball motion is ignored and the camera stays."""
+
+    on: bool | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class ClearHold:
+    """Leave the fault hold (after the faulted servos were rebooted)."""
+
+
+@dataclass(frozen=True, slots=True)
+class SetMapping:
+    mode: str  # arcball, trackball, rate, euler, or "next"
+
+
+Event = (
+    Motion
+    | Pointer
+    | InputLost
+    | InputResumed
+    | Present
+    | Goto
+    | Home
+    | Recall
+    | Store
+    | Recenter
+    | SetHold
+    | ClearHold
+    | SetMapping
+)

@@ -1,0 +1,116 @@
+"""Joint angles of the head <-> orientation, and the projection of any orientation onto what it reaches.
+
+Joints are always the triple ``(pan, tilt, roll)`` in rad; a pan-tilt head has roll fixed at 0. The
+orientation is ``q = Rz(pan) * Ry(-tilt) * Rx(roll)`` (the design's ``q(pan, tilt)`` followed by a roll
+about the camera's optical axis), camera -> world.
+
+:func:`project` is the per-tick projection: roll is dropped on a pan-tilt head (or kept within its limits
+on a three-axis head), pan is taken nearest the previous pan among its equivalents inside the limits,
+tilt is clamped, and a target pushed over the top holds at the limit (``gimbal.project_pan_tilt``). It
+also says whether a limit changed the forward vector (``clamped``), which the mappings use to re-anchor
+so that motion reverses at once after a limit hit.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from bridge.rotation.gimbal import JointLimits, nearest_pan, pan_tilt_from_quat, project_pan_tilt
+from bridge.rotation.quaternion import Quat, QuatIn
+
+__all__ = ["Joints", "Limits", "forward", "project", "quat_from_joints"]
+
+Joints = tuple[float, float, float]
+"""``(pan, tilt, roll)`` in rad."""
+
+_CLAMP_EPS = 1e-9  # rad of forward-vector change that counts as a limit hit (rounding is ~1e-16)
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Joint ranges (rad). ``roll_min == roll_max == 0`` is a pan-tilt head (no roll joint)."""
+
+    pan_tilt: JointLimits
+    roll_min: float = 0.0
+    roll_max: float = 0.0
+
+    @property
+    def lo(self) -> Joints:
+        return (self.pan_tilt.pan_min, self.pan_tilt.tilt_min, self.roll_min)
+
+    @property
+    def hi(self) -> Joints:
+        return (self.pan_tilt.pan_max, self.pan_tilt.tilt_max, self.roll_max)
+
+    @property
+    def has_roll(self) -> bool:
+        return self.roll_max > self.roll_min
+
+    def clamp(self, j: Joints) -> Joints:
+        pan, tilt = self.pan_tilt.clamp(j[0], j[1])
+        return (pan, tilt, min(max(j[2], self.roll_min), self.roll_max))
+
+    def contains(self, j: Joints) -> bool:
+        return self.pan_tilt.contains(j[0], j[1]) and self.roll_min <= j[2] <= self.roll_max
+
+
+def quat_from_joints(j: Joints) -> Quat:
+    """``Rz(pan) * Ry(-tilt) * Rx(roll)`` as a unit quaternion (closed form)."""
+    hp, ht, hr = 0.5 * j[0], 0.5 * j[1], 0.5 * j[2]
+    cp, sp = math.cos(hp), math.sin(hp)
+    ct, st = math.cos(ht), math.sin(ht)
+    cr, sr = math.cos(hr), math.sin(hr)
+    # Rz(pan) * Ry(-tilt) = (cp ct, sp st, -cp st, sp ct); then * (cr, sr, 0, 0)
+    w, x, y, z = cp * ct, sp * st, -cp * st, sp * ct
+    return (w * cr - x * sr, w * sr + x * cr, y * cr + z * sr, z * cr - y * sr)
+
+
+def forward(q: QuatIn) -> tuple[float, float, float]:
+    """The camera's forward vector ``q * (1, 0, 0)`` (for a unit ``q``)."""
+    w, x, y, z = q
+    return (1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + w * z), 2.0 * (x * z - w * y))
+
+
+def _roll_of(q: QuatIn, pan: float, tilt: float) -> float:
+    """The roll about the optical axis that remains of ``q`` after ``Rz(pan) Ry(-tilt)``."""
+    w, x, y, z = q
+    hp, ht = 0.5 * pan, 0.5 * tilt
+    cp, sp, ct, st = math.cos(hp), math.sin(hp), math.cos(ht), math.sin(ht)
+    a = (cp * ct, -sp * st, cp * st, -sp * ct)  # conj(q_pt)
+    rw = a[0] * w - a[1] * x - a[2] * y - a[3] * z
+    rx = a[0] * x + a[1] * w + a[2] * z - a[3] * y
+    return 2.0 * math.atan2(rx, rw) if rw >= 0.0 else 2.0 * math.atan2(-rx, -rw)
+
+
+def project(q: QuatIn, limits: Limits, previous: Joints) -> tuple[Joints, bool]:
+    """The reachable joints for orientation ``q``, nearest ``previous``; and whether a limit was hit.
+
+    ``clamped`` is true when the result does not point where ``q`` points (a pan or tilt limit, or the
+    over-the-top hold), or when the roll of a three-axis head was clamped. Dropping roll on a pan-tilt
+    head is not a limit hit.
+    """
+    pan, tilt = project_pan_tilt(q, limits.pan_tilt, previous[0], previous[1])
+    roll = 0.0
+    if limits.has_roll:
+        raw = _roll_of(q, pan, tilt)
+        roll = nearest_pan(raw, previous[2])
+        clamped_roll = min(max(roll, limits.roll_min), limits.roll_max)
+        roll_hit = clamped_roll != roll
+        roll = clamped_roll
+    else:
+        roll_hit = False
+    fx, fy, fz = forward(q)
+    n = math.sqrt(fx * fx + fy * fy + fz * fz)
+    ct = math.cos(tilt)
+    gx, gy, gz = ct * math.cos(pan), ct * math.sin(pan), math.sin(tilt)
+    off = math.sqrt((fx / n - gx) ** 2 + (fy / n - gy) ** 2 + (fz / n - gz) ** 2)
+    return (pan, tilt, roll), roll_hit or off > _CLAMP_EPS
+
+
+def joints_of(q: QuatIn, previous: Joints | None = None) -> Joints:
+    """The joint angles of ``q`` without limits (pan nearest ``previous``' pan, roll from the twist)."""
+    pan, tilt = pan_tilt_from_quat(q)
+    if previous is not None:
+        pan = nearest_pan(pan, previous[0])
+    return (pan, tilt, _roll_of(q, pan, tilt))

@@ -1,0 +1,111 @@
+"""The control step's parameters, in rad and seconds, derived once from the config."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+from bridge.config import MAPPING_MODES, Config, parse_action
+from bridge.control.kinematics import Joints, Limits
+from bridge.rotation.gimbal import JointLimits
+
+__all__ = ["MappingParams", "Params", "params_from_config"]
+
+Action = tuple[str, str]
+
+
+@dataclass(frozen=True)
+class MappingParams:
+    mode: str = "arcball"
+    counts_per_unit: float = 4000.0
+    projection: str = "sphere"
+    invert_x: bool = False
+    invert_y: bool = False
+    grab_world: bool = False
+    deadband: int = 1
+    curve: float = 1.0
+    curve_ref_counts_s: float = 2000.0
+    drag: str = "idle"
+    idle_end_s: float = 0.3
+    anchor_radius: float = 0.8
+    fine_factor: float = 0.25
+    coarse_factor: float = 3.0
+    rate_max: float = math.radians(90.0)
+    rate_return_s: float = 0.15
+    rate_deadzone: float = 0.05
+
+
+@dataclass(frozen=True)
+class Params:
+    """Everything the step needs. ``axes``: the axis of each config joint, in config order."""
+
+    axes: tuple[str, ...] = ("pan", "tilt")
+    limits: Limits = field(default_factory=lambda: Limits(JointLimits()))
+    max_speed: float = math.radians(180.0)
+    max_accel: float = math.radians(1440.0)
+    home: Joints = (0.0, 0.0, 0.0)
+    home_at_start: bool = False
+    mapping: MappingParams = field(default_factory=MappingParams)
+    buttons: Mapping[int, Action] = field(default_factory=dict)
+    wheel: Mapping[str, Action] = field(default_factory=dict)
+    presets: Mapping[str, Joints] = field(default_factory=dict)
+    input_lost: str = "hold"
+    input_lost_timeout_s: float = 1.0
+    modes: tuple[str, ...] = MAPPING_MODES
+
+
+def params_from_config(cfg: Config) -> Params:
+    """The step's parameters for ``cfg`` (already checked by the config loader)."""
+    pan = cfg.joint("pan")
+    tilt = cfg.joint("tilt")
+    roll = cfg.joint("roll")
+    assert pan is not None and tilt is not None  # the loader requires both
+    limits = Limits(
+        JointLimits(pan.min_rad, pan.max_rad, tilt.min_rad, tilt.max_rad),
+        roll.min_rad if roll else 0.0,
+        roll.max_rad if roll else 0.0,
+    )
+    m = cfg.mapping
+    mp = MappingParams(
+        mode=m.mode,
+        counts_per_unit=m.counts_per_unit,
+        projection=m.projection,
+        invert_x=m.invert_x,
+        invert_y=m.invert_y,
+        grab_world=m.grab_world,
+        deadband=m.deadband,
+        curve=m.curve,
+        curve_ref_counts_s=m.curve_ref_counts_s,
+        drag=m.drag,
+        idle_end_s=m.idle_end_s,
+        anchor_radius=m.anchor_radius,
+        fine_factor=m.fine_factor,
+        coarse_factor=m.coarse_factor,
+        rate_max=math.radians(m.rate_max_deg_s),
+        rate_return_s=m.rate_return_s,
+        rate_deadzone=m.rate_deadzone,
+    )
+    home = limits.clamp((math.radians(cfg.motion.home_pan_deg), _rad(cfg.motion.home_tilt_deg), 0.0))
+    presets = {
+        name: limits.clamp((math.radians(p.pan_deg), _rad(p.tilt_deg), math.radians(p.roll_deg)))
+        for name, p in cfg.presets.items()
+    }
+    return Params(
+        axes=tuple(j.axis for j in cfg.joints),
+        limits=limits,
+        max_speed=math.radians(cfg.motion.max_speed_deg_s),
+        max_accel=math.radians(cfg.motion.max_accel_deg_s2),
+        home=home,
+        home_at_start=cfg.motion.home_at_start,
+        mapping=mp,
+        buttons={int(k): parse_action(v) for k, v in cfg.buttons.items()},
+        wheel={k: parse_action(v) for k, v in cfg.wheel.items()},
+        presets=presets,
+        input_lost=cfg.policy.input_lost,
+        input_lost_timeout_s=cfg.policy.input_lost_timeout_s,
+    )
+
+
+def _rad(deg: float) -> float:
+    return math.copysign(math.pi / 2, deg) if abs(deg) == 90.0 else math.radians(deg)

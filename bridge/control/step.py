@@ -1,0 +1,445 @@
+"""The control step: ``step(state, events, now, params) -> (state, command)``.
+
+One call consumes the events since the last call (trackball batches, pointer drags, commands, servo
+readings) and advances time to ``now``:
+
+1. Events, in order. A servo reading that says ``restarted`` (and the very first reading) makes the
+   target and the command the present position: nothing jumps at start or after a reconnect. Motion goes
+   through the mapping to a new target, which is projected onto the joint limits at once; buttons and
+   the wheel trigger their actions (``params.buttons``/``params.wheel``).
+2. Time: a drag ends after ``idle_end_s`` without motion; the rate stick integrates and springs back;
+   with the ``neutral`` input-lost policy the target becomes home once the input has been gone for
+   ``input_lost_timeout_s``.
+3. The command follows the target (:func:`bridge.control.follower.follow`) under the speed and
+   acceleration bounds.
+
+The state is never mutated: the step returns a new one. Pure: no I/O, no clock, no logging.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+
+from bridge.control import mappings as mp
+from bridge.control.events import (
+    ClearHold,
+    Event,
+    Goto,
+    Home,
+    InputLost,
+    InputResumed,
+    Motion,
+    Pointer,
+    Present,
+    Recall,
+    Recenter,
+    SetHold,
+    SetMapping,
+    Store,
+)
+from bridge.control.follower import follow
+from bridge.control.kinematics import Joints, project, quat_from_joints
+from bridge.control.params import Params
+from bridge.rotation.balls import arcball, camera_delta, trackball
+from bridge.rotation.quaternion import multiply, normalize
+
+__all__ = ["Command", "State", "initial_state", "step"]
+
+_ZERO3: Joints = (0.0, 0.0, 0.0)
+
+
+@dataclass(slots=True)
+class State:
+    """Everything the step remembers between calls (treat as immutable: ``step`` returns a new one)."""
+
+    t: float = 0.0
+    started: bool = False  # False until the first servo reading
+    target: Joints = _ZERO3
+    command: Joints = _ZERO3
+    velocity: Joints = _ZERO3
+    present: Joints | None = None
+    mode: str = "arcball"
+    cursor: mp.Cursor = mp.REST
+    last_motion_t: float = -math.inf
+    buttons: int = 0
+    hold: bool = False  # the user's hold: ball motion ignored
+    fault_hold: bool = False  # a servo shut down: the target holds until cleared
+    faulted: frozenset[int] = frozenset()
+    input_ok: bool = True
+    lost_since: float | None = None
+    lost_handled: bool = False
+    presets: Mapping[str, Joints] = field(default_factory=dict)
+
+
+@dataclass(frozen=True, slots=True)
+class Command:
+    """What the loop writes: ``goals`` in config joint order (``None`` until the servos were read)."""
+
+    goals: tuple[float, ...] | None
+    target: Joints
+    command: Joints
+    velocity: Joints
+    target_changed: bool
+
+
+def initial_state(params: Params, t: float = 0.0) -> State:
+    """The state before the first servo reading."""
+    return State(t=t, mode=params.mapping.mode, presets=dict(params.presets))
+
+
+def _joints_of(positions: tuple[float, ...], axes: tuple[str, ...], base: Joints) -> Joints:
+    j = list(base)
+    for axis, a in zip(axes, positions, strict=True):
+        j[("pan", "tilt", "roll").index(axis)] = a
+    return (j[0], j[1], j[2])
+
+
+def _goals(j: Joints, axes: tuple[str, ...]) -> tuple[float, ...]:
+    return tuple(j[("pan", "tilt", "roll").index(a)] for a in axes)
+
+
+class _Step:
+    """The working copy of one step (mutable inside ``step`` only)."""
+
+    def __init__(self, s: State, now: float, p: Params) -> None:
+        self.s = s
+        self.now = now
+        self.p = p
+        self.changed = False
+
+    # -- helpers ------------------------------------------------------------------------------------
+    def set_target(self, j: Joints, *, end_drag: bool = True) -> None:
+        j = self.p.limits.clamp(j)
+        if j != self.s.target:
+            self.changed = True
+        self.s.target = j
+        if end_drag:
+            self.s.cursor = mp.REST
+
+    def stop_here(self) -> None:
+        """Hold: the target becomes the command (the follower brakes within its bound)."""
+        self.set_target(self.s.command)
+
+    def gain(self) -> float:
+        f = 1.0
+        held = self.s.buttons
+        for number, (kind, _) in self.p.buttons.items():
+            if held >> (number - 1) & 1:
+                if kind == "fine":
+                    f *= self.p.mapping.fine_factor
+                elif kind == "coarse":
+                    f *= self.p.mapping.coarse_factor
+        return f
+
+    def held_kind(self, kind: str) -> tuple[bool, str]:
+        for number, (k, arg) in self.p.buttons.items():
+            if k == kind and self.s.buttons >> (number - 1) & 1:
+                return True, arg
+        return False, ""
+
+    # -- events -------------------------------------------------------------------------------------
+    def present(self, ev: Present) -> None:
+        s = self.s
+        s.faulted = ev.faulted
+        if ev.faulted and not s.fault_hold:
+            s.fault_hold = True
+            if s.started:
+                self.stop_here()
+        if ev.positions is None:
+            return
+        j = _joints_of(ev.positions, self.p.axes, _ZERO3)
+        s.present = j
+        if ev.restarted or not s.started:
+            first = not s.started
+            s.started = True
+            s.command = j
+            s.velocity = _ZERO3
+            s.cursor = mp.REST
+            if j != s.target:
+                self.changed = True
+            s.target = self.p.limits.clamp(j)
+            if ev.restarted and not ev.faulted:
+                s.fault_hold = False
+            if first and self.p.home_at_start:
+                self.set_target(self.p.home)
+
+    def motion(self, ev: Motion) -> None:
+        s = self.s
+        s.buttons = ev.buttons
+        for number in _bits(ev.pressed):
+            self.action(self.p.buttons.get(number, ("none", "")), pressed=True)
+        for number in _bits(ev.released & ~ev.pressed):
+            self.action(self.p.buttons.get(number, ("none", "")), pressed=False)
+        if ev.pressed & ev.released:  # a click within one batch: press and release both happened
+            for number in _bits(ev.pressed & ev.released & ~ev.buttons):
+                self.action(self.p.buttons.get(number, ("none", "")), pressed=False)
+        for direction, amount in (
+            ("up", ev.wheel),
+            ("down", -ev.wheel),
+            ("right", ev.hwheel),
+            ("left", -ev.hwheel),
+        ):
+            if amount > 0:
+                self.action(self.p.wheel.get(direction, ("none", "")), pressed=True)
+        db = self.p.mapping.deadband
+        dx = sum(c[0] for c in ev.counts if abs(c[0]) > db)
+        dy = sum(c[1] for c in ev.counts if abs(c[1]) > db)
+        if dx or dy:
+            self.counts(dx, dy)
+
+    def counts(self, dx: float, dy: float) -> None:
+        """Relative counts (HID signs) -> cursor motion -> target."""
+        s, m = self.s, self.p.mapping
+        dt_motion = self.now - s.last_motion_t
+        s.last_motion_t = self.now
+        if not self.can_steer():
+            return
+        f = self.gain() / m.counts_per_unit
+        if m.curve != 1.0:
+            speed = math.hypot(dx, dy) / min(max(dt_motion, 0.001), 0.1)
+            f *= min(max((speed / m.curve_ref_counts_s) ** (m.curve - 1.0), 0.1), 10.0)
+        ux = (-dx if m.invert_x else dx) * f
+        uy = (dy if m.invert_y else -dy) * f  # HID dy > 0 is toward you: cursor down
+        self.move(ux, uy)
+
+    def can_steer(self) -> bool:
+        s = self.s
+        if not s.started or s.hold or s.fault_hold:
+            return False
+        return not (self.p.mapping.drag == "button" and not self.held_kind("drag")[0])
+
+    def move(self, ux: float, uy: float) -> None:
+        """Cursor motion in ball units (x right, y up) through the current mapping."""
+        s, m, lim = self.s, self.p.mapping, self.p.limits
+        before = s.target
+        if s.mode == "arcball":
+            s.cursor, s.target = mp.arcball_move(
+                s.cursor, s.target, ux, uy, lim, m.projection, m.grab_world, m.anchor_radius
+            )
+        elif s.mode == "trackball":
+            s.cursor, s.target = mp.trackball_move(
+                s.cursor, s.target, ux, uy, lim, m.projection, m.grab_world, m.anchor_radius
+            )
+        elif s.mode == "rate":
+            px, py = s.cursor.pos[0] + ux, s.cursor.pos[1] + uy
+            n = math.hypot(px, py)
+            if n > 1.0:
+                px, py = px / n, py / n
+            s.cursor = mp.Cursor((px, py), (0.0, 0.0), s.cursor.anchor_q, True)
+        else:
+            _, axis = self.held_kind("euler")
+            sign = -1.0 if m.grab_world else 1.0
+            s.target = mp.euler_move(s.target, sign * ux, sign * uy, axis, lim)
+        if s.target != before:
+            self.changed = True
+
+    def pointer(self, ev: Pointer) -> None:
+        """A drag on a virtual ball (absolute ball coordinates): the same mappings as the counts."""
+        s, m, lim = self.s, self.p.mapping, self.p.limits
+        s.last_motion_t = self.now
+        if not s.started or s.hold or s.fault_hold:
+            return
+        if ev.phase == "down":
+            if s.mode == "arcball":
+                s.cursor = mp.Cursor((ev.x, ev.y), (ev.x, ev.y), quat_from_joints(s.target), True)
+            else:
+                s.cursor = mp.Cursor((ev.x, ev.y), (0.0, 0.0), s.cursor.anchor_q, True)
+            return
+        if ev.phase == "up":
+            if s.mode != "rate":
+                s.cursor = mp.REST
+            return
+        if not s.cursor.dragging:
+            return
+        before = s.target
+        if s.mode == "arcball":
+            proj = mp.projector(m.projection)
+            d = camera_delta(arcball(proj(*s.cursor.anchor), proj(ev.x, ev.y)), grab_world=m.grab_world)
+            s.target, clamped = project(normalize(multiply(s.cursor.anchor_q, d)), lim, s.target)
+            anchor, q0 = s.cursor.anchor, s.cursor.anchor_q
+            if clamped:
+                anchor, q0 = (ev.x, ev.y), quat_from_joints(s.target)
+            s.cursor = mp.Cursor((ev.x, ev.y), anchor, q0, True)
+        elif s.mode == "trackball":
+            proj = mp.projector(m.projection)
+            d = camera_delta(trackball(proj(*s.cursor.pos), proj(ev.x, ev.y)), grab_world=m.grab_world)
+            s.target, _ = project(normalize(multiply(quat_from_joints(s.target), d)), lim, s.target)
+            s.cursor = mp.Cursor((ev.x, ev.y), (0.0, 0.0), s.cursor.anchor_q, True)
+        elif s.mode == "rate":
+            s.cursor = mp.Cursor((ev.x, ev.y), (0.0, 0.0), s.cursor.anchor_q, True)
+        else:
+            ux, uy = ev.x - s.cursor.pos[0], ev.y - s.cursor.pos[1]
+            self.move(ux, uy)
+            s.cursor = mp.Cursor((ev.x, ev.y), (0.0, 0.0), s.cursor.anchor_q, True)
+        if s.target != before:
+            self.changed = True
+
+    def action(self, action: tuple[str, str], *, pressed: bool) -> None:
+        kind, arg = action
+        s = self.s
+        if kind == "drag":
+            if not pressed or s.mode == "rate":
+                s.cursor = mp.REST
+            return
+        if not pressed:
+            return
+        if kind == "home":
+            self.go(self.p.home)
+        elif kind == "recenter":
+            s.cursor = mp.REST
+        elif kind == "hold":
+            self.hold(None)
+        elif kind == "next_mapping":
+            self.mapping("next")
+        elif kind == "mapping":
+            self.mapping(arg)
+        elif kind == "store":
+            self.store(arg)
+        elif kind == "recall":
+            self.recall(arg)
+
+    def go(self, j: Joints) -> None:
+        if self.s.started and not self.s.fault_hold:
+            self.set_target(j)
+
+    def recall(self, name: str) -> None:
+        preset = self.s.presets.get(name)
+        if preset is not None:
+            self.go(preset)
+
+    def store(self, name: str) -> None:
+        s = self.s
+        if s.started:
+            here = s.present if s.present is not None else s.command
+            s.presets = {**s.presets, name: self.p.limits.clamp(here)}
+
+    def hold(self, on: bool | None) -> None:
+        s = self.s
+        new = (not s.hold) if on is None else on
+        if new and not s.hold and s.started:
+            self.stop_here()
+        s.hold = new
+        s.cursor = mp.REST
+
+    def mapping(self, mode: str) -> None:
+        s = self.s
+        modes = self.p.modes
+        if mode != "next" and mode not in modes:
+            return
+        s.mode = modes[(modes.index(s.mode) + 1) % len(modes)] if mode == "next" else mode
+        s.cursor = mp.REST
+
+    def goto(self, ev: Goto) -> None:
+        s = self.s
+        if not s.started or s.fault_hold:
+            return
+        if ev.q is not None:
+            j, _ = project(ev.q, self.p.limits, s.target)
+        else:
+            t = s.target
+            j = (
+                t[0] if ev.pan is None else ev.pan,
+                t[1] if ev.tilt is None else ev.tilt,
+                t[2] if ev.roll is None else ev.roll,
+            )
+        self.set_target(j)
+
+    def input_lost(self) -> None:
+        s = self.s
+        if s.input_ok:
+            s.input_ok = False
+            s.lost_since = self.now
+            s.lost_handled = False
+        s.buttons = 0
+        s.cursor = mp.REST  # a stick or a drag never outlives its input
+        if s.started and not s.fault_hold:
+            self.stop_here()
+
+    def input_resumed(self) -> None:
+        s = self.s
+        s.input_ok = True
+        s.lost_since = None
+
+    # -- time ---------------------------------------------------------------------------------------
+    def advance(self, dt: float) -> None:
+        s, m = self.s, self.p.mapping
+        if s.mode == "rate":
+            if s.cursor.dragging and dt > 0:
+                pos, target = mp.rate_tick(
+                    s.cursor.pos, s.target, dt, m.rate_max, m.rate_return_s, m.rate_deadzone,
+                    self.p.limits, m.grab_world,
+                )  # fmt: skip
+                if target != s.target:
+                    self.changed = True
+                s.target = target
+                s.cursor = mp.Cursor(pos, (0.0, 0.0), s.cursor.anchor_q, math.hypot(*pos) > 1e-6)
+        elif (
+            s.cursor.dragging and self.p.mapping.drag == "idle" and self.now - s.last_motion_t >= m.idle_end_s
+        ):
+            s.cursor = mp.REST
+        if (
+            not s.input_ok
+            and not s.lost_handled
+            and s.lost_since is not None
+            and self.p.input_lost == "neutral"
+            and self.now - s.lost_since >= self.p.input_lost_timeout_s
+        ):
+            s.lost_handled = True
+            self.go(self.p.home)
+        if s.started:
+            lim = self.p.limits
+            cmd, vel = follow(
+                s.command, s.velocity, s.target, dt, self.p.max_speed, self.p.max_accel, lim.lo, lim.hi
+            )
+            s.command = (cmd[0], cmd[1], cmd[2])
+            s.velocity = (vel[0], vel[1], vel[2])
+
+
+def _bits(mask: int) -> Iterable[int]:
+    n = 1
+    while mask:
+        if mask & 1:
+            yield n
+        mask >>= 1
+        n += 1
+
+
+def step(state: State, events: Iterable[Event], now: float, params: Params) -> tuple[State, Command]:
+    """Consume ``events`` and advance to ``now`` (s): the new state and the command to write."""
+    s = copy.copy(state)
+    dt = max(now - s.t, 0.0)
+    s.t = max(now, s.t)
+    w = _Step(s, now, params)
+    for ev in events:
+        if isinstance(ev, Motion):
+            w.motion(ev)
+        elif isinstance(ev, Present):
+            w.present(ev)
+        elif isinstance(ev, Pointer):
+            w.pointer(ev)
+        elif isinstance(ev, Goto):
+            w.goto(ev)
+        elif isinstance(ev, Home):
+            w.go(params.home)
+        elif isinstance(ev, Recall):
+            w.recall(ev.name)
+        elif isinstance(ev, Store):
+            w.store(ev.name)
+        elif isinstance(ev, Recenter):
+            s.cursor = mp.REST
+        elif isinstance(ev, SetHold):
+            w.hold(ev.on)
+        elif isinstance(ev, ClearHold):
+            s.fault_hold = bool(s.faulted)
+        elif isinstance(ev, SetMapping):
+            w.mapping(ev.mode)
+        elif isinstance(ev, InputLost):
+            w.input_lost()
+        elif isinstance(ev, InputResumed):
+            w.input_resumed()
+    w.advance(dt)
+    goals = _goals(s.command, params.axes) if s.started else None
+    return s, Command(goals, s.target, s.command, s.velocity, w.changed)

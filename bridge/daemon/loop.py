@@ -1,0 +1,443 @@
+"""The daemon loop: trackball and messages in, goal positions out, at once and at a floor rate.
+
+Each iteration waits for input (a trackball batch, an inbox message) or the next deadline, whichever
+comes first. An input that changes the target is stepped and written at once; at each deadline (the
+control rate, 200 Hz by default) the loop reads the servos, steps the command toward the target and
+writes it. Deadlines are absolute (``t0 + k / rate``): a late tick does not shift the ones after it;
+ticks that could not happen at all are counted as overruns, and each tick's lateness is kept as jitter.
+Time comes from the injected clock; with :class:`~bridge.daemon.inputs.DirectInput`, the fake HID
+backend and :class:`~bridge.servo.fake.FakeServoBus` the loop runs on a fake clock with exact asserts.
+
+At start the target and the command are where the servos are (``bus.open()``'s reading), and so again
+after every reading that says ``restarted`` (reconnect, reboot). Shutdown (:meth:`Daemon.request_stop`,
+from SIGINT/SIGTERM) applies ``policy.shutdown`` (hold: goals = present, torque on; torque_off) and
+returns from :meth:`Daemon.run` within one control period plus the bus's last transaction.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import os
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from bridge.clock import Clock
+from bridge.config import Config
+from bridge.control.events import ClearHold, Event, Present
+from bridge.control.kinematics import Joints
+from bridge.control.params import Params, params_from_config
+from bridge.control.step import Command, State, initial_state, step
+from bridge.daemon.inbox import Request
+from bridge.daemon.inputs import HidBatch, InputDriver
+from bridge.daemon.messages import MessageError, Op, parse_message
+from bridge.daemon.telemetry import TelemetryHub, joints_deg, make_record
+from bridge.servo.interface import BusReading, ServoBus
+
+log = logging.getLogger(__name__)
+
+__all__ = ["Daemon", "LoopStats", "Notifier", "Reload", "TickInfo", "percentile"]
+
+
+class Notifier:
+    """Service-manager notifications (systemd ``sd_notify``); this base class does nothing."""
+
+    watchdog_interval: float | None = None
+
+    def ready(self, status: str = "") -> None:
+        """The daemon is set up and steering."""
+
+    def watchdog(self) -> None:
+        """The loop is alive."""
+
+    def stopping(self) -> None:
+        """The daemon is shutting down."""
+
+    def status(self, text: str) -> None:
+        """A one-line status."""
+
+
+@dataclass
+class Reload:
+    """Put in the inbox (SIGHUP): take the safe parameters of a re-read config."""
+
+    config: Config
+
+
+@dataclass(frozen=True, slots=True)
+class TickInfo:
+    """What tick observers (record, replay telemetry, the demo) see after each control tick."""
+
+    t: float
+    state: State
+    command: Command
+    reading: BusReading | None
+    events: tuple[Event, ...]
+
+
+def percentile(values: list[float], p: float) -> float:
+    """The ``p``-th percentile (nearest rank) of ``values``; NaN when empty."""
+    if not values:
+        return math.nan
+    s = sorted(values)
+    k = max(0, min(len(s) - 1, math.ceil(p / 100.0 * len(s)) - 1))
+    return s[k]
+
+
+@dataclass
+class LoopStats:
+    """Counters and samples of one run (the demo's summary, telemetry, the benchmarks)."""
+
+    ticks: int = 0
+    steps: int = 0
+    writes: int = 0
+    overruns: int = 0
+    input_batches: int = 0
+    messages: int = 0
+    bad_messages: int = 0
+    started_at: float = 0.0
+    cpu_start: float = 0.0
+    jitter: deque[float] = field(default_factory=lambda: deque(maxlen=200_000))
+    latency: deque[float] = field(default_factory=lambda: deque(maxlen=200_000))
+    worst_tracking: float = 0.0  # rad, |goal - present| over the run (after the first reading)
+    limit_violations: int = 0  # goals outside the joint limits (must stay 0)
+
+    def summary(self, now: float) -> dict[str, Any]:
+        wall = max(now - self.started_at, 1e-9)
+        cpu = time.process_time() - self.cpu_start
+        jit = list(self.jitter)
+        lat = list(self.latency)
+        return {
+            "ticks": self.ticks,
+            "duration_s": wall,
+            "rate_hz": self.ticks / wall,
+            "overruns": self.overruns,
+            "jitter_p50_ms": percentile(jit, 50) * 1e3,
+            "jitter_p99_ms": percentile(jit, 99) * 1e3,
+            "jitter_max_ms": max(jit) * 1e3 if jit else math.nan,
+            "latency_count": len(lat),
+            "latency_p50_ms": percentile(lat, 50) * 1e3,
+            "latency_p99_ms": percentile(lat, 99) * 1e3,
+            "latency_max_ms": max(lat) * 1e3 if lat else math.nan,
+            "worst_tracking_deg": math.degrees(self.worst_tracking),
+            "cpu_share": cpu / wall,
+            "writes": self.writes,
+            "limit_violations": self.limit_violations,
+        }
+
+
+class Daemon:
+    """The loop. ``open()`` sets the rig up; ``run()`` steers until stopped or ``duration`` s passed."""
+
+    def __init__(
+        self,
+        config: Config,
+        bus: ServoBus,
+        driver: InputDriver,
+        clock: Clock,
+        *,
+        hub: TelemetryHub | None = None,
+        notifier: Notifier | None = None,
+        telemetry_hz: float | None = None,
+        process_time: Callable[[], float] = time.process_time,
+    ) -> None:
+        self.config = config
+        self.params: Params = params_from_config(config)
+        self.bus = bus
+        self.driver = driver
+        self.inbox = driver.inbox
+        self.clock = clock
+        self.hub = hub if hub is not None else TelemetryHub()
+        self.notifier = notifier if notifier is not None else Notifier()
+        self.period = 1.0 / config.motion.rate_hz
+        rate = telemetry_hz if telemetry_hz is not None else config.socket.telemetry_hz
+        self.telemetry_every = max(1, round(config.motion.rate_hz / rate))
+        self.state: State = initial_state(self.params, clock.monotonic())
+        self.command: Command | None = None
+        self.stats = LoopStats()
+        self.tick_observers: list[Callable[[TickInfo], None]] = []
+        self.op_handlers: dict[str, Callable[[Op, Request], dict[str, Any]]] = {}
+        self.target_source: Callable[[float, State], tuple[list[Event], Params | None]] | None = None
+        self.stop_reason: str | None = None
+        self.last_reading: BusReading | None = None
+        self.has_roll = config.has_roll
+        self._process_time = process_time
+        self._seq = 0
+        self._last_written: tuple[float, ...] | None = None
+        self._watchdog_next = 0.0
+        self._input_state = "ok"
+        self._pending_events: list[Event] = []
+        self._ready = False
+        self._closed = False
+        self._lo = [j.min_rad for j in config.joints]
+        self._hi = [j.max_rad for j in config.joints]
+
+    # -- control from other threads -------------------------------------------------------------------
+    def request_stop(self, reason: str = "stop requested") -> None:
+        """Stop at the next iteration (safe from a signal handler or another thread)."""
+        if self.stop_reason is None:
+            self.stop_reason = reason
+        self.inbox.wake()
+
+    # -- start ----------------------------------------------------------------------------------------
+    def open(self) -> BusReading:
+        """Connect the bus and run setup (raises the bus's errors); target and command = present."""
+        reading = self.bus.open()
+        now = self.clock.monotonic()
+        self._apply(now, [Present(reading.positions, True, reading.faulted)], reading, tick=False)
+        return reading
+
+    # -- the loop -------------------------------------------------------------------------------------
+    def run(self, duration: float | None = None, *, shutdown: bool = True) -> dict[str, Any]:
+        """Steer until :meth:`request_stop` or ``duration`` s, then (``shutdown``) apply the shutdown
+        policy and close the devices; returns the run's summary. ``shutdown=False`` lets a caller run
+        the loop in segments (tests, scripted demos) and call :meth:`shutdown` at the end."""
+        clock = self.clock
+        t0 = clock.monotonic()
+        if not self.stats.started_at:
+            self.stats.started_at = t0
+            self.stats.cpu_start = self._process_time()
+        end = math.inf if duration is None else t0 + duration
+        k = 1
+        next_tick = t0 + self.period
+        self.driver.start()
+        if not self._ready:
+            self._ready = True
+            self.notifier.ready("steering")
+        wd = self.notifier.watchdog_interval
+        self._watchdog_next = t0
+        try:
+            while self.stop_reason is None:
+                now = clock.monotonic()
+                if now >= end:
+                    break
+                wait = min(next_tick, end) - now
+                if wait > 0:
+                    self.driver.wait(wait)
+                items = self.driver.take()
+                now = clock.monotonic()
+                events, t_input = self._sort(items, now)
+                error = getattr(self.driver, "error", None)
+                if error is not None:
+                    raise RuntimeError(f"the trackball reader failed: {error}") from error
+                tick = now >= next_tick
+                if tick:
+                    self.stats.jitter.append(now - next_tick)
+                    behind = math.floor((now - next_tick) / self.period)
+                    if behind > 0:
+                        self.stats.overruns += behind
+                    k += behind + 1
+                    next_tick = t0 + k * self.period
+                    self._tick(now, events)
+                    if wd is not None and now >= self._watchdog_next:
+                        self.notifier.watchdog()
+                        self._watchdog_next = now + wd
+                elif events:
+                    self._apply(now, events, None, tick=False, t_input=t_input)
+        except BaseException:
+            self.shutdown()
+            raise
+        if shutdown:
+            self.shutdown()
+        return self.stats.summary(clock.monotonic())
+
+    def _sort(self, items: list[object], now: float) -> tuple[list[Event], float | None]:
+        """Inbox items -> control events (messages parsed, requests answered); the first input time."""
+        events: list[Event] = []
+        t_input: float | None = None
+        for item in items:
+            if isinstance(item, HidBatch):
+                self.stats.input_batches += 1
+                events.extend(item.events)
+                if item.t_first is not None and t_input is None:
+                    t_input = item.t_first
+            elif isinstance(item, Request):
+                events.extend(self._request(item))
+            elif isinstance(item, Reload):
+                self._reload(item.config)
+            elif isinstance(item, (list, tuple)):
+                events.extend(item)
+            else:
+                events.append(item)  # type: ignore[arg-type]  # a control event put directly
+        return events, t_input
+
+    def _request(self, req: Request) -> list[Event]:
+        self.stats.messages += 1
+        try:
+            parsed = parse_message(req.message, self.params)
+        except MessageError as exc:
+            self.stats.bad_messages += 1
+            req.answer({"ok": False, "error": str(exc)})
+            return []
+        if isinstance(parsed, Op):
+            handler = self.op_handlers.get(parsed.name)
+            try:
+                if handler is not None:
+                    reply = handler(parsed, req)
+                elif parsed.name == "state":
+                    reply = {"ok": True, "state": self.snapshot()}
+                elif parsed.name == "stats":
+                    reply = {"ok": True, "stats": self.stats.summary(self.clock.monotonic())}
+                elif parsed.name == "clear_faults":
+                    reply = {"ok": True}
+                    self._pending_events.append(ClearHold())
+                else:
+                    reply = {"ok": False, "error": f"{parsed.name}: not available in this daemon"}
+            except MessageError as exc:
+                self.stats.bad_messages += 1
+                reply = {"ok": False, "error": str(exc)}
+            req.answer(reply)
+            events, self._pending_events = self._pending_events, []
+            return events
+        req.answer({"ok": True})
+        return parsed
+
+    def _reload(self, cfg: Config) -> None:
+        """SIGHUP: mapping, motion limits, buttons, presets and policies; never the bus or the joints."""
+        if cfg.bus != self.config.bus or cfg.joints != self.config.joints:
+            log.warning("reload: [bus] and [[joints]] changes need a restart; keeping them as they are")
+            cfg = dataclasses.replace(cfg, bus=self.config.bus, joints=self.config.joints)
+        if cfg.motion.rate_hz != self.config.motion.rate_hz:
+            log.warning(
+                "reload: motion.rate_hz changes need a restart; keeping %g Hz", self.config.motion.rate_hz
+            )
+            cfg = dataclasses.replace(
+                cfg, motion=dataclasses.replace(cfg.motion, rate_hz=self.config.motion.rate_hz)
+            )
+        new = params_from_config(cfg)
+        presets = {**new.presets, **{k: v for k, v in self.state.presets.items() if k not in new.presets}}
+        self.params = new
+        self.config = cfg
+        self.state = dataclasses.replace(self.state, presets=presets)
+        log.info("reloaded %s", cfg.source)
+
+    def _tick(self, now: float, events: list[Event]) -> None:
+        reading = self.bus.read()
+        self.last_reading = reading
+        if reading.faults:
+            for f in reading.faults:
+                log.error(
+                    "joint %s (ID %d): hardware error %s (status 0x%02x)%s",
+                    self.config.joints[f.joint].name,
+                    f.servo_id,
+                    ", ".join(f.names) or "?",
+                    f.bits,
+                    "; torque is off" if f.torque_off else "",
+                )
+        events.append(Present(reading.positions, reading.restarted, reading.faulted))
+        self._apply(now, events, reading, tick=True)
+
+    def _apply(
+        self,
+        now: float,
+        events: list[Event],
+        reading: BusReading | None,
+        *,
+        tick: bool,
+        t_input: float | None = None,
+    ) -> None:
+        params = self.params
+        if self.target_source is not None and tick:
+            extra, override = self.target_source(now, self.state)
+            events = [*events, *extra]
+            if override is not None:
+                params = override
+        state, cmd = step(self.state, events, now, params)
+        self.state = state
+        self.command = cmd
+        self.stats.steps += 1
+        goals = cmd.goals
+        if goals is not None and (tick or cmd.target_changed or reading is not None):
+            for i, g in enumerate(goals):
+                if not self._lo[i] - 1e-9 <= g <= self._hi[i] + 1e-9:
+                    self.stats.limit_violations += 1
+            if self.bus.write_goals(goals):
+                self.stats.writes += 1
+                self._last_written = goals
+                if t_input is not None and cmd.target_changed:
+                    self.stats.latency.append(self.clock.monotonic() - t_input)
+        if tick:
+            self.stats.ticks += 1
+            if reading is not None and reading.positions is not None and goals is not None:
+                err = max(abs(g - p) for g, p in zip(goals, reading.positions, strict=True))
+                if state.started and not state.faulted:
+                    self.stats.worst_tracking = max(self.stats.worst_tracking, err)
+            self._seq += 1
+            info = TickInfo(now, state, cmd, reading, tuple(events))
+            for obs in self.tick_observers:
+                obs(info)
+            if self._seq % self.telemetry_every == 0:
+                self.hub.publish(self.record(now))
+
+    # -- telemetry ------------------------------------------------------------------------------------
+    def status(self) -> dict[str, Any]:
+        s = self.state
+        r = self.last_reading
+        bus_ok = r is None or r.connected
+        summary_rate = self.stats.ticks / max(self.clock.monotonic() - self.stats.started_at, 1e-9)
+        return {
+            "mode": s.mode,
+            "hold": s.hold,
+            "fault_hold": s.fault_hold,
+            "faulted": sorted(self.config.joints[i].name for i in s.faulted),
+            "input": "ok" if s.input_ok else "lost",
+            "bus": "ok" if bus_ok else "down",
+            "dragging": s.cursor.dragging,
+            "rate_hz": summary_rate if self.stats.ticks else 0.0,
+            "overruns": self.stats.overruns,
+            "presets": sorted(s.presets),
+        }
+
+    def record(self, now: float) -> dict[str, Any]:
+        s = self.state
+        return make_record(
+            t=now,
+            seq=self._seq,
+            target=s.target,
+            goal=s.command,
+            present=s.present,
+            has_roll=self.has_roll,
+            status=self.status(),
+        )
+
+    def snapshot(self) -> dict[str, Any]:
+        """The ``state`` reply: the newest record plus the rig's limits and home."""
+        rec = self.record(self.clock.monotonic())
+        lim = self.params.limits
+        rec["limits"] = {
+            "pan_deg": [math.degrees(lim.pan_tilt.pan_min), math.degrees(lim.pan_tilt.pan_max)],
+            "tilt_deg": [math.degrees(lim.pan_tilt.tilt_min), math.degrees(lim.pan_tilt.tilt_max)],
+        }
+        if lim.has_roll:
+            rec["limits"]["roll_deg"] = [math.degrees(lim.roll_min), math.degrees(lim.roll_max)]
+        rec["home"] = joints_deg(self.params.home, self.has_roll)
+        rec["config"] = self.config.source
+        rec["pid"] = os.getpid()
+        return rec
+
+    # -- stop -----------------------------------------------------------------------------------------
+    def shutdown(self) -> None:
+        """The shutdown policy first (it is what matters to the rig), then the threads. Once."""
+        if self._closed:
+            return
+        self._closed = True
+        self.notifier.stopping()
+        try:
+            if self.config.policy.shutdown == "torque_off":
+                self.bus.torque_off()
+                log.info("shutdown (%s): torque off", self.stop_reason)
+            else:
+                self.bus.hold()
+                log.info("shutdown (%s): holding position", self.stop_reason)
+        finally:
+            self.bus.close()
+            self.driver.stop()
+            self.hub.close()
+
+    @property
+    def joints_now(self) -> Joints:
+        return self.state.command

@@ -1,0 +1,71 @@
+"""The joint-space follower: bounds, limits and exact arrival, for any targets and clock steps."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from bridge.control.follower import brake_speed, follow
+
+VMAX = math.radians(180.0)
+AMAX = math.radians(1440.0)
+LO = (math.radians(-170.0), math.radians(-60.0), 0.0)
+HI = (math.radians(170.0), math.radians(85.0), 0.0)
+
+
+def test_arrives_exactly_and_stops() -> None:
+    p, v = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+    target = (math.radians(90.0), math.radians(30.0), 0.0)
+    for _ in range(400):
+        p, v = follow(p, v, target, 0.005, VMAX, AMAX, LO, HI)
+    assert p == target
+    assert v == (0.0, 0.0, 0.0)
+
+
+def test_trapezoid_reaches_the_speed_limit_on_a_long_move() -> None:
+    p, v = (math.radians(-160.0), 0.0, 0.0), (0.0, 0.0, 0.0)
+    target = (math.radians(160.0), 0.0, 0.0)
+    top = 0.0
+    steps = 0
+    while p != target:
+        p, v = follow(p, v, target, 0.005, VMAX, AMAX, LO, HI)
+        top = max(top, math.hypot(*v))
+        steps += 1
+    assert top == pytest.approx(VMAX)
+    # 320 deg at 180 deg/s with 1440 deg/s^2 ramps: 320/180 + 180/1440 = 1.903 s
+    assert steps * 0.005 == pytest.approx(320 / 180 + 180 / 1440, abs=0.02)
+    # the long way round inside the limits: pan passed through 0, never through +-180
+    assert p == target
+
+
+def test_braking_curve_takes_one_budget_per_step() -> None:
+    dt, b = 0.005, AMAX
+    s = brake_speed(1.0, b, dt)
+    d_next = 1.0 - s * dt + 0.0
+    assert brake_speed(d_next, b, dt) == pytest.approx(s - b * dt, rel=1e-12)
+
+
+joint = st.floats(-3.0, 3.0, allow_nan=False)
+dts = st.sampled_from([0.005, 0.005, 0.005, 0.001, 0.0003, 0.0049, 0.0123, 0.05])
+
+
+@given(
+    steps=st.lists(st.tuples(dts, joint, st.floats(-1.1, 1.5), st.booleans()), min_size=1, max_size=200),
+)
+def test_bounds_hold_for_any_targets_and_clock_steps(steps: list[tuple[float, float, float, bool]]) -> None:
+    p, v = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+    target = p
+    for dt, pan, tilt, move in steps:
+        if move:  # targets always lie inside the limits (the step projects them there)
+            target = (min(max(pan, LO[0]), HI[0]), min(max(tilt, LO[1]), HI[1]), 0.0)
+        p2, v2 = follow(p, v, target, dt, VMAX, AMAX, LO, HI)
+        assert all(math.isfinite(c) for c in (*p2, *v2))
+        assert all(a <= c <= b for c, a, b in zip(p2, LO, HI, strict=True))
+        assert math.hypot(*v2) <= VMAX * (1 + 1e-12)
+        assert math.hypot(*(a - b for a, b in zip(v2, v, strict=True))) <= AMAX * dt * (1 + 1e-9) + 1e-15
+        # the position moves by the velocity (or lands on the target)
+        assert p2 == target or all(abs(a - (b + c * dt)) <= 1e-12 for a, b, c in zip(p2, p, v2, strict=True))
+        p, v = p2, v2
