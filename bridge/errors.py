@@ -9,3 +9,10 @@ class InputError(Exception):
     The message is one line and names where the problem is (``tour.csv:7: qw is not a number``).
     The CLI prints it and exits with code 2 before anything moves.
     """
+
+
+class DeviceError(Exception):
+    """A device that is not there or cannot be opened (a serial port, a servo, a trackball, a socket).
+
+    The message is one line naming the device; the CLI prints it and exits with code 1.
+    """

@@ -15,12 +15,12 @@ import sys
 from collections.abc import Sequence
 
 from bridge import __version__
-from bridge.errors import InputError
+from bridge.errors import DeviceError, InputError
 
-from . import devices, hid, replay
+from . import ctl, demo, devices, hid, replay, run
 from ._one_line import OneLineArgumentParser
 
-_SUBCOMMAND_MODULES = (replay, devices, hid)
+_SUBCOMMAND_MODULES = (demo, run, replay, ctl, devices, hid)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -52,6 +52,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except InputError as exc:
         print(f"bridge: error: {exc}", file=sys.stderr)
         return 2
+    except DeviceError as exc:
+        print(f"bridge: error: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         return 130
     except BrokenPipeError:

@@ -56,6 +56,8 @@ def follow(
     v = tuple(velocity)
     if dt <= 0.0:
         return p, v
+    if not any(v) and all(a == b for a, b in zip(p, target, strict=True)):
+        return p, v  # at rest on the target (the idle tick)
     n = len(p)
     e = [g - x for g, x in zip(target, p, strict=True)]
     d = math.sqrt(sum(c * c for c in e))

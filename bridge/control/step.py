@@ -18,7 +18,7 @@ The state is never mutated: the step returns a new one. Pure: no I/O, no clock, 
 
 from __future__ import annotations
 
-import copy
+import dataclasses
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
@@ -407,17 +407,27 @@ def _bits(mask: int) -> Iterable[int]:
         n += 1
 
 
+_FIELDS = tuple(f.name for f in dataclasses.fields(State))
+
+
+def _clone(state: State) -> State:
+    new = object.__new__(State)
+    for name in _FIELDS:
+        object.__setattr__(new, name, getattr(state, name))
+    return new
+
+
 def step(state: State, events: Iterable[Event], now: float, params: Params) -> tuple[State, Command]:
     """Consume ``events`` and advance to ``now`` (s): the new state and the command to write."""
-    s = copy.copy(state)
+    s = _clone(state)
     dt = max(now - s.t, 0.0)
     s.t = max(now, s.t)
     w = _Step(s, now, params)
     for ev in events:
-        if isinstance(ev, Motion):
-            w.motion(ev)
-        elif isinstance(ev, Present):
+        if isinstance(ev, Present):
             w.present(ev)
+        elif isinstance(ev, Motion):
+            w.motion(ev)
         elif isinstance(ev, Pointer):
             w.pointer(ev)
         elif isinstance(ev, Goto):

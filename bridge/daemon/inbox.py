@@ -19,7 +19,7 @@ class Request:
     The loop calls ``answer(reply)`` once; the sender waits for it with :meth:`wait`.
     """
 
-    message: dict[str, Any]
+    message: Any  # a decoded JSON value (parse_message refuses what is not an object)
     client: str = "local"
     _done: threading.Event = field(default_factory=threading.Event, repr=False)
     reply: dict[str, Any] | None = None

@@ -1,0 +1,163 @@
+"""Shared by the commands that drive a rig (run, replay, record, demo): the config with the CLI's
+overrides, the servo bus, the trackball, the control socket, and the signal handlers.
+
+Order matters for "bad input moves nothing": the config (and every file argument) is checked first;
+only then are devices opened.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import logging
+import signal
+import sys
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from types import FrameType
+from typing import TYPE_CHECKING, Any
+
+from bridge.errors import DeviceError, InputError
+
+if TYPE_CHECKING:
+    from bridge.clock import Clock
+    from bridge.config import Config
+    from bridge.daemon.loop import Daemon
+    from bridge.hid.source import HidBackend, HidrawSource
+    from bridge.servo.interface import ServoBus
+
+log = logging.getLogger(__name__)
+
+__all__ = [
+    "add_rig_args",
+    "handle_signals",
+    "load_rig_config",
+    "make_bus",
+    "open_hid",
+    "positive_float",
+    "start_daemon",
+]
+
+
+def positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (value > 0.0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
+    return value
+
+
+def _baud(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    return value
+
+
+def add_rig_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--config",
+        metavar="FILE",
+        help="rig config (TOML; default: configs/default.toml of the checkout, else the built-in defaults)",
+    )
+    p.add_argument("--port", metavar="PATH", help="serial port of the bus (overrides bus.port)")
+    p.add_argument("--baud", type=_baud, metavar="N", help="bit rate of the bus (overrides bus.baud)")
+
+
+def load_rig_config(args: argparse.Namespace) -> Config:
+    """The config of ``--config`` (or the default) with ``--port``/``--baud`` applied; checked."""
+    from bridge.config import Config, default_config_path, load_config
+
+    if args.config is not None:
+        cfg = load_config(args.config)
+    else:
+        path = default_config_path()
+        cfg = load_config(path) if path is not None else Config()
+    return cfg.with_overrides(port=getattr(args, "port", None), baud=getattr(args, "baud", None))
+
+
+def make_bus(cfg: Config, clock: Clock) -> ServoBus:
+    """The Dynamixel bus of ``cfg`` (not opened yet: :func:`start_daemon` sets it up)."""
+    from bridge.servo.bus import DxlBus
+
+    return DxlBus(cfg.bus, cfg.joints, cfg.policy, clock)
+
+
+def start_daemon(daemon: Daemon) -> None:
+    """Set the rig up (``Daemon.open``): a rig that does not match its config -> exit 2 (nothing
+    moved), a bus that is not there -> exit 1."""
+    from bridge.servo.interface import ServoBusError, SetupError
+
+    try:
+        daemon.open()
+    except SetupError as exc:
+        raise InputError(str(exc)) from None
+    except ServoBusError as exc:
+        raise DeviceError(str(exc)) from None
+
+
+def open_hid(
+    selector_text: str, clock: Clock, *, wait_for_it: bool = True, backend: HidBackend | None = None
+) -> HidrawSource:
+    """The trackball: opened now, or (``wait_for_it``) scanned for until it is plugged in. ``backend``:
+    another hidraw module (the demo's in-process fake device); default hidapi's ``hidraw``."""
+    from bridge.hid.select import parse_selector
+    from bridge.hid.source import HidPermissionError, HidrawSource, HidSourceError
+
+    selector = parse_selector(selector_text)
+    src = HidrawSource(selector, backend, clock=clock)
+    try:
+        if wait_for_it:
+            src.open_later()
+        else:
+            src.open()
+    except HidPermissionError as exc:
+        raise DeviceError(str(exc).splitlines()[0] + " (see 'bridge devices' for the udev rule)") from None
+    except HidSourceError as exc:
+        raise DeviceError(str(exc)) from None
+    return src
+
+
+@contextlib.contextmanager
+def handle_signals(daemon: Daemon, reload: Callable[[], None] | None = None) -> Iterator[None]:
+    """SIGINT/SIGTERM stop the loop (its shutdown policy applies); SIGHUP calls ``reload``."""
+    previous: dict[int, Any] = {}
+
+    def stop(signum: int, frame: FrameType | None) -> None:
+        daemon.request_stop(signal.Signals(signum).name)
+
+    def hup(signum: int, frame: FrameType | None) -> None:
+        if reload is not None:
+            reload()
+
+    wanted: list[tuple[int, Callable[[int, FrameType | None], None]]] = [
+        (signal.SIGINT, stop),
+        (signal.SIGTERM, stop),
+    ]
+    if reload is not None:
+        wanted.append((signal.SIGHUP, hup))
+    for sig, handler in wanted:
+        previous[sig] = signal.signal(sig, handler)
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def write_summary(path: Path | None, summary: dict[str, Any]) -> None:
+    if path is None:
+        return
+    import json
+
+    from ._paths import atomic_output
+
+    with atomic_output(path, "--summary") as tmp:
+        tmp.write_text(json.dumps(summary, indent=1) + "\n")
+
+
+def stderr_is_tty() -> bool:
+    return sys.stderr.isatty()

@@ -1,0 +1,176 @@
+"""``bridge run``: the daemon. Steer the gimbal from the trackball until stopped.
+
+    bridge run [--config FILE] [--port PATH] [--baud N] [--hid SELECTOR] [--duration S] [--print-config]
+               [--socket PATH | --no-socket] [--telemetry OUT.csv] [--summary OUT.json]
+
+Order: the config is checked (exit 2 naming the key, nothing opened), then the servo bus is set up
+(target and command start where the servos are), the trackball opened (or waited for), the control
+socket served, and the loop runs. SIGINT/SIGTERM stop it within a control period and apply
+``policy.shutdown``; SIGHUP re-reads the config and takes its safe parameters (mapping, motion limits,
+buttons, presets, policies). ``--duration`` ends a bounded run with exit 0, holding the last position.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import logging
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from bridge.errors import DeviceError, InputError
+
+from ._one_line import add_parser
+from ._paths import atomic_output, check_output_path
+from ._rig import (
+    add_rig_args,
+    handle_signals,
+    load_rig_config,
+    make_bus,
+    open_hid,
+    positive_float,
+    start_daemon,
+    write_summary,
+)
+
+log = logging.getLogger(__name__)
+
+
+def register(sub: argparse._SubParsersAction[Any]) -> None:
+    p = add_parser(
+        sub,
+        "run",
+        help="the daemon: steer the gimbal from the trackball",
+        description=(
+            "Steer the gimbal from the trackball: arcball/trackball/rate/euler mapping, speed- and "
+            "acceleration-limited motion within the joint limits, a control socket (bridge ctl). "
+            "SIGINT/SIGTERM stop (policy.shutdown), SIGHUP reloads the config's safe parameters."
+        ),
+    )
+    add_rig_args(p)
+    p.add_argument(
+        "--hid", metavar="SELECTOR", help="the trackball (as bridge hid takes it; default input.device)"
+    )
+    p.add_argument(
+        "--duration", type=positive_float, metavar="S", help="stop after S seconds (exit 0, holding)"
+    )
+    p.add_argument("--print-config", action="store_true", help="print the merged configuration and exit")
+    sock = p.add_mutually_exclusive_group()
+    sock.add_argument("--socket", metavar="PATH", help="control socket path (overrides socket.path)")
+    sock.add_argument("--no-socket", action="store_true", help="serve no control socket")
+    p.add_argument(
+        "--telemetry", metavar="OUT.csv", help="write every tick's target, goal and present pan/tilt as CSV"
+    )
+    p.add_argument("--summary", metavar="OUT.json", help="write the run's summary (rates, latency) as JSON")
+    p.set_defaults(func=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from bridge.config import dump_config
+
+    cfg = load_rig_config(args)
+    if args.hid is not None:
+        from bridge.hid.select import parse_selector
+
+        parse_selector(args.hid)  # bad selector: exit 2 before anything opens
+    telemetry = None if args.telemetry is None else check_output_path(args.telemetry, "--telemetry")
+    summary = None if args.summary is None else check_output_path(args.summary, "--summary")
+    if args.print_config:
+        sys.stdout.write(dump_config(cfg))
+        return 0
+    return run_daemon(
+        cfg,
+        hid=args.hid if args.hid is not None else cfg.input.device,
+        duration=args.duration,
+        socket_path=None if args.no_socket else (Path(args.socket) if args.socket else None),
+        socket_enabled=not args.no_socket and cfg.socket.enabled,
+        telemetry=telemetry,
+        summary=summary,
+        config_path=args.config,
+        overrides={"port": args.port, "baud": args.baud},
+    )
+
+
+def run_daemon(
+    cfg: Any,
+    *,
+    hid: str | None,
+    duration: float | None,
+    socket_path: Path | None,
+    socket_enabled: bool,
+    telemetry: Path | None,
+    summary: Path | None,
+    config_path: str | None = None,
+    overrides: dict[str, Any] | None = None,
+    hid_backend: Any = None,
+    on_start: Callable[[], None] | None = None,
+) -> int:
+    """Open everything, run the loop, close everything. Shared with ``bridge record``."""
+    from bridge.clock import SystemClock
+    from bridge.daemon.inputs import ThreadedInput
+    from bridge.daemon.loop import Daemon, Reload, TickInfo
+    from bridge.daemon.sdnotify import notifier_from_env
+    from bridge.daemon.telemetry import CSV_HEADER, csv_row, joints_deg
+    from bridge.frontend.control_socket import ControlSocketError, ControlSocketServer
+
+    clock = SystemClock()
+    with contextlib.ExitStack() as stack:
+        bus = make_bus(cfg, clock)
+        stack.callback(bus.close)
+        source = open_hid(hid, clock, backend=hid_backend) if hid else None
+        driver = ThreadedInput(source)
+        daemon = Daemon(cfg, bus, driver, clock, notifier=notifier_from_env())
+        start_daemon(daemon)
+        server = None
+        if socket_enabled:
+            path = socket_path if socket_path is not None else cfg.socket.resolved_path()
+            server = ControlSocketServer(path, driver.inbox, daemon.hub, mode=cfg.socket.mode)
+            try:
+                server.start()
+            except ControlSocketError as exc:
+                raise DeviceError(str(exc)) from None
+            stack.callback(server.close)
+        if telemetry is not None:
+            tmp = stack.enter_context(atomic_output(telemetry, "--telemetry"))
+            fh = stack.enter_context(tmp.open("w", encoding="utf-8"))
+            fh.write(CSV_HEADER + "\n")
+            t0 = clock.monotonic()
+
+            def write_row(info: TickInfo) -> None:
+                fh.write(
+                    csv_row(info.t - t0, info.state.target, info.state.command, info.state.present) + "\n"
+                )
+
+            daemon.tick_observers.append(write_row)
+
+        def reload() -> None:
+            if config_path is None:
+                log.warning("SIGHUP: no --config file to reload")
+                return
+            from bridge.config import load_config
+
+            try:
+                new = load_config(config_path).with_overrides(**(overrides or {}))
+            except InputError as exc:
+                log.error("SIGHUP: keeping the running config: %s", exc)
+                return
+            driver.inbox.put(Reload(new))
+
+        log.info("steering (%s)", cfg.source)
+        if on_start is not None:
+            on_start()
+        with handle_signals(daemon, reload):
+            result = daemon.run(duration)
+        result["stop"] = daemon.stop_reason or "duration"
+        result["input"] = "none" if source is None else "hidraw"
+        st = daemon.state
+        result["final"] = {
+            "target": joints_deg(st.target, cfg.has_roll),
+            "goal": joints_deg(st.command, cfg.has_roll),
+            "present": joints_deg(st.present, cfg.has_roll),
+        }
+        write_summary(summary, result)
+        log.info("stopped (%s): %d ticks, %.1f Hz", result["stop"], result["ticks"], result["rate_hz"])
+    return 0

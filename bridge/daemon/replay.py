@@ -1,0 +1,117 @@
+"""Live replay: a tour as the loop's target source.
+
+Phases: ``approach`` (glide to the first keyframe at the approach speed), ``play`` (the tour at
+``speed`` times real time, sampled each tick, within the loop's speed, acceleration and joint limits),
+again ``approach`` + ``play`` for each further loop, then ``settle`` (hold the last keyframe until the
+servos report arrival within ``tolerance`` of the goal, or ``arrival_timeout`` passes), then ``done``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from collections.abc import Sequence
+
+from bridge.control.events import Event, Goto
+from bridge.control.params import Params
+from bridge.control.step import State
+from bridge.tour import Tour
+
+log = logging.getLogger(__name__)
+
+__all__ = ["ReplayRun"]
+
+
+class ReplayRun:
+    """Call it each tick with ``(now, state)``: the events that set the target, and the params to use."""
+
+    def __init__(
+        self,
+        tour: Tour,
+        params: Params,
+        *,
+        speed: float = 1.0,
+        loops: int = 1,
+        approach_speed: float,
+        arrival_timeout: float,
+        tolerance: Sequence[float],
+        name: str = "tour",
+    ) -> None:
+        self.tour = tour
+        self.name = name
+        self.speed = speed
+        self.loops = loops
+        self.arrival_timeout = arrival_timeout
+        self.tolerance = tuple(tolerance)
+        self.approach_params = dataclasses.replace(params, max_speed=min(approach_speed, params.max_speed))
+        self.phase = "approach"
+        self.loop_index = 0
+        self.arrived = False
+        self._t0 = 0.0
+        self._settle_start = 0.0
+        self.t_play = 0.0  # tour time of the last sample
+        self._aimed = False
+
+    @property
+    def done(self) -> bool:
+        return self.phase == "done"
+
+    @property
+    def progress(self) -> float:
+        span = self.tour.end - self.tour.start
+        if self.phase == "done" or self.phase == "settle":
+            return 1.0
+        within = 0.0 if self.phase == "approach" or span <= 0 else (self.t_play - self.tour.start) / span
+        return (self.loop_index + within) / self.loops
+
+    def stop(self) -> None:
+        self.phase = "done"
+
+    def __call__(self, now: float, state: State) -> tuple[list[Event], Params | None]:
+        if self.phase == "approach":
+            if (
+                state.started
+                and state.command == state.target
+                and state.velocity == (0.0, 0.0, 0.0)
+                and self._aimed
+            ):
+                self.phase = "play"
+                self._t0 = now
+                log.info(
+                    "%s: at the first keyframe; playing (loop %d of %d)",
+                    self.name,
+                    self.loop_index + 1,
+                    self.loops,
+                )
+            else:
+                self._aimed = True
+                return [Goto(q=self.tour.at(self.tour.start))], self.approach_params
+        if self.phase == "play":
+            t = self.tour.start + (now - self._t0) * self.speed
+            self.t_play = min(t, self.tour.end)
+            if t >= self.tour.end:
+                self.loop_index += 1
+                if self.loop_index < self.loops:
+                    self.phase = "approach"
+                    self._aimed = False
+                else:
+                    self.phase = "settle"
+                    self._settle_start = now
+            return [Goto(q=self.tour.at(self.t_play))], None
+        if self.phase == "settle":
+            if state.command == state.target and self._present_at_goal(state):
+                self.phase = "done"
+                self.arrived = True
+            elif now - self._settle_start > self.arrival_timeout:
+                self.phase = "done"
+                log.warning(
+                    "%s: the servos did not report arrival within %g s", self.name, self.arrival_timeout
+                )
+            return [Goto(q=self.tour.at(self.tour.end))], None
+        return [], None
+
+    def _present_at_goal(self, state: State) -> bool:
+        p = state.present
+        if p is None:
+            return False
+        return all(abs(a - b) <= tol for a, b, tol in zip(p, state.command, self.tolerance, strict=False))

@@ -1,0 +1,1 @@
+"""Front ends on top of the loop: the local control socket and its client (``bridge ctl``)."""
