@@ -372,6 +372,13 @@ class PolicyConfig:
     shutdown: Literal["hold", "torque_off"] = _f(
         "hold", "on SIGINT/SIGTERM: hold position or switch torque off"
     )
+    lease_ttl_s: float = _f(
+        5.0,
+        "a remote, web or socket controller keeps control this long after its last message",
+        unit="s",
+        lo=0.1,
+        hi=3600.0,
+    )
 
 
 @dataclass(frozen=True)

@@ -3,6 +3,7 @@
     bridge ctl [--socket PATH | --config FILE] state | stats | goto --pan DEG --tilt DEG | goto --q W X Y Z
         | home | preset NAME | store NAME | hold [on|off] | recenter | mapping MODE
         | replay FILE [--speed F] [--loop N] [--interp I] | replay-stop | clear-faults
+        | lease [status|request|release] [--force]
         | watch [--count N] [--json] | send JSON
 
 Each command sends one JSON message (``docs/control-socket.md``) and prints the reply as one JSON line
@@ -53,6 +54,9 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
     r.add_argument("--interp", choices=("slerp", "nlerp", "squad"), default="slerp")
     add_parser(cmds, "replay-stop", help="stop a replay (the gimbal holds where it is)")
     add_parser(cmds, "clear-faults", help="leave the fault hold once the faulted servos are back")
+    le = add_parser(cmds, "lease", help="who holds control; request (--force: take over) or release it")
+    le.add_argument("action", nargs="?", choices=("status", "request", "release"), default="status")
+    le.add_argument("--force", action="store_true", help="with request: take control from its holder")
     w = add_parser(cmds, "watch", help="print telemetry until Ctrl-C")
     w.add_argument("--count", type=int, metavar="N", help="stop after N records")
     w.add_argument("--json", action="store_true", help="the records as JSON lines")
@@ -104,6 +108,11 @@ def _message(args: argparse.Namespace) -> dict[str, Any]:
             "loop": args.loop,
             "interp": args.interp,
         }
+    if c == "lease":
+        msg = {"cmd": "lease", "action": args.action}
+        if args.force:
+            msg["force"] = True
+        return msg
     if c == "send":
         try:
             obj = json.loads(args.message)

@@ -18,7 +18,7 @@ import logging
 import sys
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from bridge.errors import DeviceError, InputError
 
@@ -34,6 +34,9 @@ from ._rig import (
     start_daemon,
     write_summary,
 )
+
+if TYPE_CHECKING:
+    from bridge.daemon.loop import Daemon
 
 log = logging.getLogger(__name__)
 
@@ -64,7 +67,19 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
         "--telemetry", metavar="OUT.csv", help="write every tick's target, goal and present pan/tilt as CSV"
     )
     p.add_argument("--summary", metavar="OUT.json", help="write the run's summary (rates, latency) as JSON")
+    for add_options in OPTION_HOOKS:
+        add_options(p)
     p.set_defaults(func=_run)
+
+
+#: Services beside the loop (remote operation, the web console). An option hook adds a service's
+#: command-line options to ``bridge run``; a service hook looks at the parsed arguments and the config
+#: (raising InputError for bad ones, before any device opens) and returns an :data:`Extension` or None.
+#: An extension is called once the daemon is set up, starts its threads, and registers its cleanup
+#: on the stack (closed before the devices are).
+Extension = Callable[["Daemon", contextlib.ExitStack], None]
+OPTION_HOOKS: list[Callable[[argparse.ArgumentParser], None]] = []
+SERVICE_HOOKS: list[Callable[[argparse.Namespace, Any], Extension | None]] = []
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -77,6 +92,7 @@ def _run(args: argparse.Namespace) -> int:
         parse_selector(args.hid)  # bad selector: exit 2 before anything opens
     telemetry = None if args.telemetry is None else check_output_path(args.telemetry, "--telemetry")
     summary = None if args.summary is None else check_output_path(args.summary, "--summary")
+    extensions = [ext for hook in SERVICE_HOOKS if (ext := hook(args, cfg)) is not None]
     if args.print_config:
         sys.stdout.write(dump_config(cfg))
         return 0
@@ -90,6 +106,7 @@ def _run(args: argparse.Namespace) -> int:
         summary=summary,
         config_path=args.config,
         overrides={"port": args.port, "baud": args.baud},
+        extensions=extensions,
     )
 
 
@@ -106,6 +123,7 @@ def run_daemon(
     overrides: dict[str, Any] | None = None,
     hid_backend: Any = None,
     on_start: Callable[[], None] | None = None,
+    extensions: list[Extension] | None = None,
 ) -> int:
     """Open everything, run the loop, close everything. Shared with ``bridge record``."""
     from bridge.clock import SystemClock
@@ -132,6 +150,8 @@ def run_daemon(
             except ControlSocketError as exc:
                 raise DeviceError(str(exc)) from None
             stack.callback(server.close)
+        for extension in extensions or ():
+            extension(daemon, stack)
         if telemetry is not None:
             tmp = stack.enter_context(atomic_output(telemetry, "--telemetry"))
             fh = stack.enter_context(tmp.open("w", encoding="utf-8"))

@@ -9,7 +9,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["Inbox", "Request"]
+__all__ = ["Inbox", "Request", "Steer"]
 
 
 @dataclass
@@ -33,6 +33,17 @@ class Request:
 
     def wait(self, timeout: float) -> dict[str, Any] | None:
         return self.reply if self._done.wait(timeout) else None
+
+
+@dataclass
+class Steer:
+    """Control events from a remote client (an operator over Zenoh, a web page): applied only while
+    ``client`` may steer (the lease, :mod:`bridge.daemon.lease`); ``t_first`` is when the client's input
+    was read, for latency figures."""
+
+    client: str
+    events: list[Any]
+    t_first: float | None = None
 
 
 class Inbox:

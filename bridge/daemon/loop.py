@@ -32,9 +32,10 @@ from bridge.control.events import ClearHold, Event, Present
 from bridge.control.kinematics import Joints
 from bridge.control.params import Params, params_from_config
 from bridge.control.step import Command, State, initial_state, step
-from bridge.daemon.inbox import Request
+from bridge.daemon.inbox import Request, Steer
 from bridge.daemon.inputs import HidBatch, InputDriver
-from bridge.daemon.messages import MessageError, Op, parse_message
+from bridge.daemon.lease import Lease
+from bridge.daemon.messages import READ_ONLY, MessageError, Op, parse_message
 from bridge.daemon.telemetry import TelemetryHub, joints_deg, make_record
 from bridge.servo.interface import BusReading, ServoBus
 
@@ -99,6 +100,7 @@ class LoopStats:
     input_batches: int = 0
     messages: int = 0
     bad_messages: int = 0
+    refused_steering: int = 0  # remote input from a client that does not hold the lease
     started_at: float = 0.0
     cpu_start: float = 0.0
     jitter: deque[float] = field(default_factory=lambda: deque(maxlen=200_000))
@@ -171,6 +173,7 @@ class Daemon:
         self._watchdog_next = 0.0
         self._input_state = "ok"
         self._pending_events: list[Event] = []
+        self.lease = Lease(ttl=config.policy.lease_ttl_s)
         self._ready = False
         self._closed = False
         self._lo = [j.min_rad for j in config.joints]
@@ -257,6 +260,13 @@ class Daemon:
                     t_input = item.t_first
             elif isinstance(item, Request):
                 events.extend(self._request(item))
+            elif isinstance(item, Steer):
+                if self.lease.steer(item.client, now):
+                    events.extend(item.events)
+                    if item.t_first is not None and t_input is None:
+                        t_input = item.t_first
+                else:
+                    self.stats.refused_steering += 1
             elif isinstance(item, Reload):
                 self._reload(item.config)
             elif isinstance(item, (list, tuple)):
@@ -272,6 +282,27 @@ class Daemon:
         except MessageError as exc:
             self.stats.bad_messages += 1
             req.answer({"ok": False, "error": str(exc)})
+            return []
+        now = self.clock.monotonic()
+        cmd = req.message.get("cmd")
+        if cmd not in READ_ONLY and not self.lease.steer(req.client, now):
+            req.answer(
+                {"ok": False, "error": f"{cmd}: control is held by {self.lease.holder}; request the lease"}
+            )
+            return []
+        if isinstance(parsed, Op) and parsed.name == "lease":
+            action = parsed.args["action"]
+            if action == "request":
+                ok = self.lease.request(req.client, now, force=bool(parsed.args["force"]))
+                reply: dict[str, Any] = {"ok": ok, "lease": self.lease.status(now)}
+                if not ok:
+                    reply["error"] = f"lease: held by {self.lease.holder} (force to take it over)"
+            elif action == "release":
+                self.lease.release(req.client)
+                reply = {"ok": True, "lease": self.lease.status(now)}
+            else:
+                reply = {"ok": True, "lease": self.lease.status(now), "you": req.client}
+            req.answer(reply)
             return []
         if isinstance(parsed, Op):
             handler = self.op_handlers.get(parsed.name)
@@ -390,6 +421,7 @@ class Daemon:
             "rate_hz": summary_rate if self.stats.ticks else 0.0,
             "overruns": self.stats.overruns,
             "presets": sorted(s.presets),
+            "controller": self.lease.current(self.clock.monotonic()),
         }
 
     def record(self, now: float) -> dict[str, Any]:

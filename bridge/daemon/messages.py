@@ -19,7 +19,7 @@ from bridge.control.kinematics import project
 from bridge.control.params import Params
 from bridge.rotation.balls import viewport_to_ball
 
-__all__ = ["COMMANDS", "MessageError", "Op", "parse_message"]
+__all__ = ["COMMANDS", "READ_ONLY", "MessageError", "Op", "parse_message"]
 
 #: Every ``cmd`` a message may carry.
 COMMANDS = (
@@ -37,7 +37,11 @@ COMMANDS = (
     "clear_faults",
     "ball",
     "watch",
+    "lease",
 )
+
+#: Commands that only read: every other command steers, and needs the lease.
+READ_ONLY = ("state", "stats", "watch", "lease")
 
 MAX_NAME = 64
 
@@ -136,6 +140,17 @@ def parse_message(msg: object, params: Params) -> list[Event] | Op:
         return [SetMapping(str(mode))]
     if cmd == "ball":
         return [_ball(msg)]
+    if cmd == "lease":
+        _only(msg, cmd, ("action", "force"))
+        action = msg.get("action", "status")
+        if action not in ("request", "release", "status"):
+            raise MessageError(
+                f"lease: field 'action' must be request, release or status, got {_show(action)}"
+            )
+        force = msg.get("force", False)
+        if not isinstance(force, bool):
+            raise MessageError(f"lease: field 'force' must be true or false, got {_show(force)}")
+        return Op("lease", {"action": action, "force": force})
     # replay
     _only(msg, cmd, ("file", "speed", "loop", "interp"))
     f = msg.get("file")
