@@ -78,3 +78,35 @@ def plot_tour(samples: Any, keyframes: Keyframes, path: Path, title: str = "") -
         fig.savefig(path, dpi=110)
     finally:
         plt.close(fig)
+
+
+def plot_telemetry(rows: list[str], path: Path, title: str = "") -> None:
+    """Write a PNG of telemetry CSV rows (``t,target_pan,target_tilt,goal_pan,goal_tilt,present_pan,
+    present_tilt``, degrees): commanded and present pan and tilt over time, with the target."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cells = [r.split(",") for r in rows if r]
+    t = [float(c[0]) for c in cells]
+
+    def col(i: int) -> list[float]:
+        return [float(c[i]) if c[i] else math.nan for c in cells]
+
+    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    try:
+        for ax, (name, base) in zip(axes, (("pan", 1), ("tilt", 2)), strict=True):
+            ax.plot(t, col(base), label="target", lw=1.0, color="tab:gray")
+            ax.plot(t, col(base + 2), label="commanded (goal)", lw=1.6, color="tab:blue")
+            ax.plot(t, col(base + 4), label="present", lw=1.0, ls="--", color="tab:orange")
+            ax.set_ylabel(f"{name} (deg)")
+            ax.grid(True, alpha=0.3)
+            ax.legend(loc="best", fontsize=8)
+        axes[-1].set_xlabel("time (s)")
+        if title:
+            fig.suptitle(title)
+        fig.tight_layout()
+        fig.savefig(path, format="png", dpi=100)
+    finally:
+        plt.close(fig)

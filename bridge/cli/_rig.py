@@ -57,7 +57,7 @@ def _baud(text: str) -> int:
     return value
 
 
-def add_rig_args(p: argparse.ArgumentParser) -> None:
+def add_rig_args(p: argparse._ActionsContainer) -> None:
     p.add_argument(
         "--config",
         metavar="FILE",

@@ -4,8 +4,12 @@ The dry run samples the interpolated orientation path at ``t = t0 + k / HZ`` for
 ``t <= t_last`` and writes ``t,qw,qx,qy,qz,pan_deg,tilt_deg`` rows. It is the path itself: no speed
 or joint limits are applied. ``pan_deg`` is ``atan2(d_y, d_x)`` of the forward vector ``d = q (1, 0, 0)``,
 in ``[-180, 180]`` as atan2 gives it; ``--unwrap-pan`` makes it continuous instead (each value nearest the
-previous one). Live replay on the servos needs the servo bus and is not available yet; without
-``--dry-run`` the command refuses (exit 2) and nothing moves. The full contract: ``docs/conventions.md``.
+previous one). The full contract: ``docs/conventions.md``.
+
+Without ``--dry-run`` the tour plays on the gimbal (:func:`_live`): a ramp to the first keyframe at the
+approach speed, then the tour at the control rate within the configured speed, acceleration and joint
+limits, then a wait until the servos report arrival. The keyframes and the config are checked before the
+port is opened: bad input moves nothing.
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ from bridge.errors import InputError
 
 from ._one_line import add_parser
 from ._paths import atomic_output, check_output_path
+from ._rig import add_rig_args, positive_float
 
 log = logging.getLogger(__name__)
 
@@ -63,7 +68,7 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
     )
     p.add_argument("file", metavar="FILE", help="keyframe file (.csv or .jsonl)")
     p.add_argument("--dry-run", action="store_true", help="sample the path and write CSV; touch no servo")
-    p.add_argument("--rate", type=_positive_rate, default=50.0, metavar="HZ", help="sample rate (default 50)")
+    p.add_argument("--rate", type=_positive_rate, metavar="HZ", help="dry run: sample rate (default 50)")
     p.add_argument(
         "--interp",
         choices=("slerp", "nlerp", "squad"),
@@ -75,11 +80,38 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
         action="store_true",
         help="write pan_deg continuous (nearest the previous row; may pass +-180), not atan2's [-180, 180]",
     )
-    p.add_argument("--output", "-o", metavar="OUT.csv", help="write the CSV here instead of stdout")
+    p.add_argument("--output", "-o", metavar="OUT.csv", help="dry run: write the CSV here instead of stdout")
     p.add_argument(
-        "--plot", metavar="OUT.png", help="also write a PNG: pan/tilt over time and the path on the sphere"
+        "--plot",
+        metavar="OUT.png",
+        help="also write a PNG: dry run: pan/tilt and the path on the sphere; live: commanded vs present",
+    )
+    live = p.add_argument_group("live replay (without --dry-run)")
+    add_rig_args(live)
+    live.add_argument("--speed", type=positive_float, default=1.0, metavar="F", help="tour speed factor (1)")
+    live.add_argument("--loop", type=_loops, default=1, metavar="N", help="play the tour N times (1)")
+    live.add_argument(
+        "--approach-speed",
+        type=positive_float,
+        metavar="DEG_S",
+        help="speed of the ramp to the first keyframe (default motion.approach_speed_deg_s)",
+    )
+    live.add_argument(
+        "--telemetry",
+        metavar="OUT.csv",
+        help="write every tick as CSV: t, target, goal and present pan/tilt in degrees",
     )
     p.set_defaults(func=_run)
+
+
+def _loops(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {text!r}")
+    return n
 
 
 def write_csv(samples: Any, out: IO[str]) -> None:
@@ -99,10 +131,19 @@ def write_csv(samples: Any, out: IO[str]) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     if not args.dry_run:
-        raise InputError(
-            "live replay on servos is not available yet (it needs the servo bus); "
-            "use --dry-run to preview the tour"
-        )
+        return _live(args)
+    live_only = {
+        "--telemetry": args.telemetry,
+        "--config": args.config,
+        "--port": args.port,
+        "--baud": args.baud,
+        "--approach-speed": args.approach_speed,
+    }
+    for option, value in live_only.items():
+        if value is not None:
+            raise InputError(f"{option}: only for a live replay (without --dry-run)")
+    if args.rate is None:
+        args.rate = 50.0
     # Checked before any work, so nothing is half-written when the extra is missing.
     if args.plot is not None and importlib.util.find_spec("matplotlib") is None:
         raise InputError(PLOT_INSTALL_HINT)
@@ -153,3 +194,146 @@ def _run(args: argparse.Namespace) -> int:
             with tmp_csv.open("w", encoding="utf-8", newline="") as fh:
                 write_csv(samples, fh)
     return 0
+
+
+def _live(args: argparse.Namespace) -> int:
+    """Play the tour on the gimbal; 0 when it ended (arrived, or arrival timed out with a warning)."""
+    for option, value in (
+        ("--output", args.output),
+        ("--rate", args.rate),
+        ("--unwrap-pan", args.unwrap_pan or None),
+    ):
+        if value is not None:
+            raise InputError(f"{option}: only for --dry-run")
+    if args.plot is not None and importlib.util.find_spec("matplotlib") is None:
+        raise InputError(PLOT_INSTALL_HINT)
+    plot_path = None if args.plot is None else check_output_path(args.plot, "--plot")
+    tel_path = None if args.telemetry is None else check_output_path(args.telemetry, "--telemetry")
+
+    from bridge.cli._rig import handle_signals, load_rig_config, make_bus, start_daemon
+    from bridge.clock import SystemClock
+    from bridge.control.kinematics import project
+    from bridge.control.params import params_from_config
+    from bridge.daemon.inputs import ThreadedInput
+    from bridge.daemon.loop import Daemon, TickInfo
+    from bridge.daemon.replay import ReplayRun
+    from bridge.daemon.telemetry import CSV_HEADER, csv_row
+    from bridge.keyframes import load_keyframes
+    from bridge.servo.units import MODEL_UNITS
+    from bridge.tour import Tour
+
+    cfg = load_rig_config(args)
+    keyframes = load_keyframes(args.file)
+    params = params_from_config(cfg)
+    previous = params.home
+    for i, (t, q) in enumerate(zip(keyframes.times, keyframes.quats, strict=True)):
+        joints, clamped = project(q, params.limits, previous)
+        if clamped:
+            pan, tilt = math.degrees(joints[0]), math.degrees(joints[1])
+            raise InputError(
+                f"{args.file}: keyframe {i + 1} (t={t:g}) points outside the joint limits "
+                f"(nearest reachable: pan {pan:.2f}, tilt {tilt:.2f} deg)"
+            )
+        previous = joints
+    tour = Tour(keyframes, args.interp)
+    _warn_outside_limits(tour, params, args.file)
+    approach = math.radians(args.approach_speed if args.approach_speed else cfg.motion.approach_speed_deg_s)
+    tick = {j.axis: MODEL_UNITS[j.model].rad_per_tick for j in cfg.joints}
+    tolerance = (tick.get("pan", 0.0), tick.get("tilt", 0.0), tick.get("roll", math.inf))
+    replay = ReplayRun(
+        tour,
+        params,
+        speed=args.speed,
+        loops=args.loop,
+        approach_speed=approach,
+        arrival_timeout=cfg.motion.arrival_timeout_s,
+        tolerance=tolerance,
+        name=Path(args.file).name,
+    )
+    clock = SystemClock()
+    rows: list[str] = []
+    with contextlib.ExitStack() as stack:
+        bus = make_bus(cfg, clock)
+        stack.callback(bus.close)
+        daemon = Daemon(cfg, bus, ThreadedInput(None), clock)
+        start_daemon(daemon)
+        daemon.target_source = replay
+        t0 = clock.monotonic()
+        progress = _Progress(sys.stderr.isatty(), tour.end - tour.start, args.loop, args.speed)
+
+        def observe(info: TickInfo) -> None:
+            rows.append(csv_row(info.t - t0, info.state.target, info.state.command, info.state.present))
+            progress.show(replay)
+            if replay.done:
+                daemon.request_stop("replay done")
+
+        daemon.tick_observers.append(observe)
+        with handle_signals(daemon):
+            daemon.run(shutdown=False)
+        interrupted = daemon.stop_reason != "replay done"
+        # Ctrl-C: the configured shutdown policy; the tour's end: hold the last keyframe, torque on
+        daemon.shutdown(None if interrupted else "hold")
+        progress.done()
+        if tel_path is not None:
+            with atomic_output(tel_path, "--telemetry") as tmp:
+                tmp.write_text(CSV_HEADER + "\n" + "".join(r + "\n" for r in rows))
+        if plot_path is not None:
+            from bridge.plot import plot_telemetry
+
+            with atomic_output(plot_path, "--plot", suffix=".png") as tmp:
+                plot_telemetry(rows, tmp, title=f"{Path(args.file).name}: commanded vs present")
+    if interrupted:
+        log.warning("replay stopped (%s)", daemon.stop_reason)
+        return 130 if daemon.stop_reason == "SIGINT" else 0
+    if not replay.arrived:
+        timeout = cfg.motion.arrival_timeout_s
+        print(
+            f"bridge replay: warning: the servos did not report arrival within {timeout:g} s", file=sys.stderr
+        )
+    return 0
+
+
+class _Progress:
+    """A progress bar on a terminal (stderr)."""
+
+    def __init__(self, enabled: bool, span: float, loops: int, speed: float) -> None:
+        self.enabled = enabled
+        self.total = span * loops / speed
+        self._last = -1
+
+    def show(self, replay: Any) -> None:
+        if not self.enabled:
+            return
+        frac = replay.progress
+        n = int(frac * 40)
+        if n == self._last:
+            return
+        self._last = n
+        sys.stderr.write(f"\r[{'#' * n}{'.' * (40 - n)}] {frac * 100:5.1f}% {replay.phase:8s}")
+        sys.stderr.flush()
+
+    def done(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\n")
+
+
+def _warn_outside_limits(tour: Any, params: Any, name: str) -> None:
+    """Warn when the path between keyframes leaves the joint limits (the head then holds at the limit or
+    goes the long way round, within its speed bound)."""
+    from bridge.control.kinematics import project
+
+    span = tour.end - tour.start
+    n = max(1, min(100_000, math.ceil(span * 100)))
+    previous = params.home
+    for k in range(n + 1):
+        t = tour.start + span * k / n
+        joints, clamped = project(tour.at(t), params.limits, previous)
+        previous = joints
+        if clamped:
+            log.warning(
+                "%s: the path leaves the joint limits near t=%.2f s; the gimbal holds at the limit or takes "
+                "the long way round there",
+                name,
+                t,
+            )
+            return

@@ -36,7 +36,7 @@ from ._rig import (
 )
 
 if TYPE_CHECKING:
-    from bridge.daemon.loop import Daemon
+    from bridge.daemon.loop import Daemon, TickInfo
 
 log = logging.getLogger(__name__)
 
@@ -124,11 +124,12 @@ def run_daemon(
     hid_backend: Any = None,
     on_start: Callable[[], None] | None = None,
     extensions: list[Extension] | None = None,
+    tick_observers: list[Callable[[TickInfo], None]] | None = None,
 ) -> int:
     """Open everything, run the loop, close everything. Shared with ``bridge record``."""
     from bridge.clock import SystemClock
     from bridge.daemon.inputs import ThreadedInput
-    from bridge.daemon.loop import Daemon, Reload, TickInfo
+    from bridge.daemon.loop import Daemon, Reload
     from bridge.daemon.sdnotify import notifier_from_env
     from bridge.daemon.telemetry import CSV_HEADER, csv_row, joints_deg
     from bridge.frontend.control_socket import ControlSocketError, ControlSocketServer
@@ -152,6 +153,7 @@ def run_daemon(
             stack.callback(server.close)
         for extension in extensions or ():
             extension(daemon, stack)
+        daemon.tick_observers.extend(tick_observers or ())
         if telemetry is not None:
             tmp = stack.enter_context(atomic_output(telemetry, "--telemetry"))
             fh = stack.enter_context(tmp.open("w", encoding="utf-8"))

@@ -90,7 +90,14 @@ def project(q: QuatIn, limits: Limits, previous: Joints) -> tuple[Joints, bool]:
     over-the-top hold), or when the roll of a three-axis head was clamped. Dropping roll on a pan-tilt
     head is not a limit hit.
     """
-    pan, tilt = project_pan_tilt(q, limits.pan_tilt, previous[0], previous[1])
+    # An exactly reachable solution (pan nearest the previous one) always wins; only when the tilt
+    # limit is what holds it does the over-the-top alternative (less joint travel, held at the tilt
+    # limit) compete: a target pushed past the zenith does not swing the pan by 180 deg.
+    pan, tilt = project_pan_tilt(q, limits.pan_tilt, previous[0])
+    if _off(q, pan, tilt) > _CLAMP_EPS:
+        raw_tilt = pan_tilt_from_quat(q)[1]
+        if not limits.pan_tilt.tilt_min <= raw_tilt <= limits.pan_tilt.tilt_max:
+            pan, tilt = project_pan_tilt(q, limits.pan_tilt, previous[0], previous[1])
     roll = 0.0
     if limits.has_roll:
         raw = _roll_of(q, pan, tilt)
@@ -100,12 +107,16 @@ def project(q: QuatIn, limits: Limits, previous: Joints) -> tuple[Joints, bool]:
         roll = clamped_roll
     else:
         roll_hit = False
+    return (pan, tilt, roll), roll_hit or _off(q, pan, tilt) > _CLAMP_EPS
+
+
+def _off(q: QuatIn, pan: float, tilt: float) -> float:
+    """How far (chord) the forward vector of ``(pan, tilt)`` is from that of ``q``."""
     fx, fy, fz = forward(q)
     n = math.sqrt(fx * fx + fy * fy + fz * fz)
     ct = math.cos(tilt)
     gx, gy, gz = ct * math.cos(pan), ct * math.sin(pan), math.sin(tilt)
-    off = math.sqrt((fx / n - gx) ** 2 + (fy / n - gy) ** 2 + (fz / n - gz) ** 2)
-    return (pan, tilt, roll), roll_hit or off > _CLAMP_EPS
+    return math.sqrt((fx / n - gx) ** 2 + (fy / n - gy) ** 2 + (fz / n - gz) ** 2)
 
 
 def joints_of(q: QuatIn, previous: Joints | None = None) -> Joints:

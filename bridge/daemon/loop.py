@@ -71,7 +71,8 @@ class Reload:
 
 @dataclass(frozen=True, slots=True)
 class TickInfo:
-    """What tick observers (record, replay telemetry, the demo) see after each control tick."""
+    """What tick observers (record, replay telemetry, the demo) see after each control tick: ``events``
+    are all the events stepped since the previous tick."""
 
     t: float
     state: State
@@ -173,6 +174,7 @@ class Daemon:
         self._watchdog_next = 0.0
         self._input_state = "ok"
         self._pending_events: list[Event] = []
+        self._since_tick: list[Event] = []
         self.lease = Lease(ttl=config.policy.lease_ttl_s)
         self._ready = False
         self._closed = False
@@ -391,6 +393,8 @@ class Daemon:
                 self._last_written = goals
                 if t_input is not None and cmd.target_changed:
                     self.stats.latency.append(self.clock.monotonic() - t_input)
+        if not tick:
+            self._since_tick.extend(events)
         if tick:
             self.stats.ticks += 1
             if reading is not None and reading.positions is not None and goals is not None:
@@ -398,7 +402,8 @@ class Daemon:
                 if state.started and not state.faulted:
                     self.stats.worst_tracking = max(self.stats.worst_tracking, err)
             self._seq += 1
-            info = TickInfo(now, state, cmd, reading, tuple(events))
+            info = TickInfo(now, state, cmd, reading, (*self._since_tick, *events))
+            self._since_tick.clear()
             for obs in self.tick_observers:
                 obs(info)
             if self._seq % self.telemetry_every == 0:
@@ -452,14 +457,15 @@ class Daemon:
         return rec
 
     # -- stop -----------------------------------------------------------------------------------------
-    def shutdown(self) -> None:
-        """The shutdown policy first (it is what matters to the rig), then the threads. Once."""
+    def shutdown(self, policy: str | None = None) -> None:
+        """The shutdown policy (``policy.shutdown`` unless ``policy`` says hold or torque_off) first,
+        since it is what matters to the rig, then the threads. Once."""
         if self._closed:
             return
         self._closed = True
         self.notifier.stopping()
         try:
-            if self.config.policy.shutdown == "torque_off":
+            if (policy or self.config.policy.shutdown) == "torque_off":
                 self.bus.torque_off()
                 log.info("shutdown (%s): torque off", self.stop_reason)
             else:
