@@ -29,6 +29,7 @@ __all__ = [
     "find_item",
     "model_name",
     "table_for",
+    "with_article",
 ]
 
 #: Hardware Error Status (70) / Shutdown (63) bits on X-series servos.
@@ -418,6 +419,11 @@ MODEL_NAMES: Mapping[int, str] = {
 def model_name(model_number: int) -> str:
     """``1060`` -> ``"XL430-W250"``; an unknown number -> ``"unknown (1234)"``."""
     return MODEL_NAMES.get(model_number, f"unknown ({model_number})")
+
+
+def with_article(name: str) -> str:
+    """``"an XM430-W350"``, ``"a MX-28"``: a model name as a sentence needs it (as it is read aloud)."""
+    return f"{'an' if name[:1].upper() in 'AEFHILMNORSX' else 'a'} {name}"
 
 
 def table_for(model_number: int, protocol: int = 2) -> ModelTable | None:

@@ -47,14 +47,13 @@ _POLL_IN = select.POLLIN | select.POLLPRI | select.POLLERR | select.POLLHUP
 
 
 def _reason(exc: BaseException) -> str:
-    if isinstance(exc, OSError) and exc.strerror:
-        return exc.strerror
+    """The short reason of an I/O error: ``No such file or directory``."""
     if isinstance(exc, termios.error) and len(exc.args) >= 2:
         return str(exc.args[1])
-    text = str(exc)
+    text = (exc.strerror if isinstance(exc, OSError) else None) or str(exc)
     # pyserial: "could not open port /dev/x: [Errno 2] No such file or directory: '/dev/x'"
-    if "] " in text:
-        text = text.split("] ", 1)[1].split(":", 1)[0]
+    if "[Errno" in text and "] " in text:
+        text = text.split("] ", 1)[1].split(": '", 1)[0]
     return text or type(exc).__name__
 
 

@@ -27,7 +27,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from bridge.config import BusConfig, JointConfig
-from bridge.servo.control_table import AX_HARDWARE_MASK, MODELS, Item, ModelTable, model_name
+from bridge.servo.control_table import AX_HARDWARE_MASK, MODELS, Item, ModelTable, model_name, with_article
 from bridge.servo.errors import ServoError
 from bridge.servo.interface import ServoBusError, SetupError
 from bridge.servo.link import DxlLink
@@ -96,10 +96,6 @@ def make_joints(joints: Sequence[JointConfig]) -> list[Joint]:
     return out
 
 
-def _article(name: str) -> str:
-    return "an" if name[:1].upper() in "AEIOUX" else "a"
-
-
 def check_models(link: DxlLink, joints: Sequence[Joint]) -> None:
     """Ping every joint's ID and check its model number; nothing is written."""
     port = link.port
@@ -112,7 +108,7 @@ def check_models(link: DxlLink, joints: Sequence[Joint]) -> None:
         if number != j.table.model_number:
             found = model_name(number)
             raise SetupError(
-                f"{j.key('model')}: ID {j.servo_id} is {_article(found)} {found} (model number {number}); "
+                f"{j.key('model')}: ID {j.servo_id} is {with_article(found)} (model number {number}); "
                 f"the config says {j.config.model}"
             )
 
