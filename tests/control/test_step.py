@@ -307,7 +307,7 @@ events = st.one_of(
         st.integers(-2047, 2047),
         st.integers(-2047, 2047),
         st.integers(0, 31),
-    ),  # fmt: skip
+    ),
     st.builds(Goto, pan=st.floats(-2.9, 2.9), tilt=st.floats(-1.0, 1.4)),
     st.just(Home()),
     st.just(InputLost()),
