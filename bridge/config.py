@@ -39,9 +39,11 @@ __all__ = [
     "MotionConfig",
     "PolicyConfig",
     "PresetConfig",
+    "RemoteConfig",
     "SocketConfig",
     "default_config_path",
     "dump_config",
+    "key_expr_problem",
     "load_config",
     "parse_action",
     "parse_config",
@@ -406,6 +408,74 @@ class SocketConfig:
         return Path(f"/tmp/bridge-{os.getuid()}") / "control.sock"
 
 
+def key_expr_problem(key: str, *, wildcards: bool = False) -> str | None:
+    """What is wrong with ``key`` as a Zenoh key expression of rigs (``None``: nothing). Chunks are
+    separated by ``/``, non-empty, without ``#``, ``?``, ``$`` or spaces; ``*`` and ``**`` (whole chunks
+    only) are wildcards, allowed only with ``wildcards``."""
+    if not key:
+        return "must not be empty"
+    if len(key) > 256:
+        return "longer than 256 characters"
+    for chunk in key.split("/"):
+        if not chunk:
+            return f"{key!r} has an empty chunk (a leading, trailing or doubled '/')"
+        if chunk in ("*", "**"):
+            if not wildcards:
+                return f"{key!r} has a wildcard; a rig's key names one rig"
+            continue
+        if any(c in "#?$*" or c.isspace() or not c.isprintable() for c in chunk):
+            return f"{key!r}: chunk {chunk!r} may not contain # ? $ * or spaces"
+    return None
+
+
+def _check_rig_key(key: str) -> str | None:
+    return None if not key else key_expr_problem(key)
+
+
+def _check_endpoints(endpoints: list[str]) -> str | None:
+    for i, e in enumerate(endpoints):
+        proto, sep, address = e.partition("/")
+        if not (sep and proto and address) or any(c.isspace() for c in e):
+            return f"[{i}]: {e!r} is not a Zenoh endpoint (PROTOCOL/ADDRESS, e.g. tcp/192.168.1.5:7447)"
+    return None
+
+
+def _check_client(name: str) -> str | None:
+    if len(name) > 64 or not all(c.isalnum() or c in "-_.:@" for c in name):
+        return "up to 64 letters, digits and - _ . : @"
+    return None
+
+
+@dataclass(frozen=True)
+class RemoteConfig:
+    """``[remote]``: remote operation over Zenoh (``docs/remote.md``); off unless ``key`` or ``--remote``."""
+
+    key: str = _f(
+        "", "key expression of this rig (bridge run); empty: remote operation off", check=_check_rig_key
+    )
+    mode: Literal["peer", "client"] = _f("peer", "Zenoh mode: peer (direct links) or client (via a router)")
+    listen: list[str] = _f([], "endpoints to listen on, e.g. tcp/0.0.0.0:7447")
+    connect: list[str] = _f([], "endpoints to connect to (a peer or a router)")
+    multicast_scouting: bool = _f(False, "find peers by UDP multicast on the LAN (off: only the endpoints)")
+    zenoh_config: str = _f("", "Zenoh JSON5 config file (TLS, access control); the keys above apply on top")
+    heartbeat_s: float = _f(
+        0.1, "operator: send the input state at least this often", unit="s", lo=0.01, hi=10.0
+    )
+    input_timeout_s: float = _f(
+        0.5,
+        "gimbal: an operator silent this long has lost its input (policy.input_lost applies)",
+        unit="s",
+        lo=0.02,
+        hi=60.0,
+    )
+    telemetry_hz: float = _f(
+        25.0, "gimbal: telemetry published on KEY/telemetry at most this often", unit="Hz", lo=0.1, hi=1000.0
+    )
+    client: str = _f(
+        "", "operator/ctl name in the lease; empty: operate:USER@HOST, ctl:USER@HOST", check=_check_client
+    )
+
+
 @dataclass(frozen=True)
 class Config:
     """The whole file. ``source`` is where it came from (``<defaults>`` when built in)."""
@@ -427,6 +497,7 @@ class Config:
     presets: dict[str, PresetConfig] = _f({}, "named poses (home is [motion] home_*)")
     policy: PolicyConfig = _f(PolicyConfig(), "fault and shutdown policies")
     socket: SocketConfig = _f(SocketConfig(), "control and telemetry socket")
+    remote: RemoteConfig = _f(RemoteConfig(), "remote operation over Zenoh")
     source: str = field(default="<defaults>", compare=False, metadata={"internal": True})
 
     def joint(self, axis: str) -> JointConfig | None:
@@ -689,6 +760,10 @@ def _check_whole(cfg: Config, source: str) -> None:
     for name in cfg.presets:
         if not name or not all(c.isalnum() or c in "-_" for c in name):
             raise InputError(f"{source}: presets.{name}: preset names are letters, digits, - and _")
+    for name in ("listen", "connect"):
+        problem = _check_endpoints(getattr(cfg.remote, name))
+        if problem:
+            raise InputError(f"{source}: remote.{name}{problem}")
 
 
 # --- writing --------------------------------------------------------------------------------------------
