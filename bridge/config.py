@@ -41,11 +41,13 @@ __all__ = [
     "PresetConfig",
     "RemoteConfig",
     "SocketConfig",
+    "WebConfig",
     "default_config_path",
     "dump_config",
     "key_expr_problem",
     "load_config",
     "parse_action",
+    "parse_bind",
     "parse_config",
 ]
 
@@ -476,6 +478,65 @@ class RemoteConfig:
     )
 
 
+def parse_bind(text: str) -> tuple[str, int]:
+    """``[HOST:]PORT`` -> ``(host, port)``: ``8080`` is ``127.0.0.1:8080``, ``0.0.0.0:8080`` every IPv4
+    interface, ``[::1]:8080`` an IPv6 address; port 0 picks a free one. ``ValueError`` names the problem."""
+    host, sep, port_text = text.rpartition(":")
+    if not sep:
+        host = "127.0.0.1"
+    elif host.startswith("[") and host.endswith("]") and ":" in host:
+        host = host[1:-1]
+    elif ":" in host or "[" in host or "]" in host:
+        raise ValueError("an IPv6 address goes in brackets, e.g. [::1]:8080")
+    elif not host:
+        raise ValueError("give HOST:PORT, or only the port for 127.0.0.1")
+    if not (port_text.isascii() and port_text.isdigit()) or int(port_text) > 65535:
+        raise ValueError(f"the port must be a number from 0 to 65535, got {port_text!r}")
+    if any(c.isspace() or not c.isprintable() or c in "/?#@" for c in host):
+        raise ValueError(f"{host!r} is not a host name or address")
+    return host, int(port_text)
+
+
+def _check_bind(text: str) -> str | None:
+    if not text:
+        return None
+    try:
+        parse_bind(text)
+    except ValueError as exc:
+        return f"{text!r}: {exc}"
+    return None
+
+
+def _check_token(token: str) -> str | None:
+    if not token:
+        return None
+    if len(token) < 16:
+        return "a token needs at least 16 characters (bridge run generates one when this is empty)"
+    if not all(c.isascii() and (c.isalnum() or c in "-_.~") for c in token):
+        return "a token is letters, digits and - _ . ~ (it travels in a URL)"
+    return None
+
+
+@dataclass(frozen=True)
+class WebConfig:
+    """``[web]``: the web console (``docs/web.md``); off unless ``bind`` is set or ``bridge run --web``."""
+
+    bind: str = _f(
+        "",
+        "[HOST:]PORT the web console listens on (a bare port: 127.0.0.1); empty: off unless --web",
+        check=_check_bind,
+    )
+    token: str = _f(
+        "",
+        "access token of the page; empty: none on localhost, generated and printed for other binds",
+        check=_check_token,
+    )
+    telemetry_hz: float = _f(
+        30.0, "telemetry sent to each page at most this often (latest wins)", unit="Hz", lo=1.0, hi=200.0
+    )
+    max_clients: int = _f(8, "pages connected at once; more are refused", lo=1, hi=256)
+
+
 @dataclass(frozen=True)
 class Config:
     """The whole file. ``source`` is where it came from (``<defaults>`` when built in)."""
@@ -497,6 +558,7 @@ class Config:
     presets: dict[str, PresetConfig] = _f({}, "named poses (home is [motion] home_*)")
     policy: PolicyConfig = _f(PolicyConfig(), "fault and shutdown policies")
     socket: SocketConfig = _f(SocketConfig(), "control and telemetry socket")
+    web: WebConfig = _f(WebConfig(), "the web console")
     remote: RemoteConfig = _f(RemoteConfig(), "remote operation over Zenoh")
     source: str = field(default="<defaults>", compare=False, metadata={"internal": True})
 
