@@ -33,6 +33,7 @@ __all__ = [
     "handle_signals",
     "load_rig_config",
     "make_bus",
+    "make_hid",
     "open_hid",
     "positive_float",
     "start_daemon",
@@ -99,16 +100,21 @@ def start_daemon(daemon: Daemon) -> None:
         raise DeviceError(str(exc)) from None
 
 
-def open_hid(
-    selector_text: str, clock: Clock, *, wait_for_it: bool = True, backend: HidBackend | None = None
-) -> HidrawSource:
-    """The trackball: opened now, or (``wait_for_it``) scanned for until it is plugged in. ``backend``:
-    another hidraw module (the demo's in-process fake device); default hidapi's ``hidraw``."""
+def make_hid(selector_text: str, clock: Clock, *, backend: HidBackend | None = None) -> HidrawSource:
+    """The trackball's source (not opened yet: :func:`open_hid` opens it, after the bus is set up, so
+    that a missing bus is reported alone). ``backend``: another hidraw module (the demo's in-process
+    fake device); default hidapi's ``hidraw``."""
     from bridge.hid.select import parse_selector
-    from bridge.hid.source import HidPermissionError, HidrawSource, HidSourceError
+    from bridge.hid.source import HidrawSource
 
-    selector = parse_selector(selector_text)
-    src = HidrawSource(selector, backend, clock=clock)
+    return HidrawSource(parse_selector(selector_text), backend, clock=clock)
+
+
+def open_hid(src: HidrawSource, *, wait_for_it: bool = True) -> None:
+    """Open the trackball now, or (``wait_for_it``) scan for it until it is plugged in; a node this
+    user may not open is exit 1 (with the udev hint)."""
+    from bridge.hid.source import HidPermissionError, HidSourceError
+
     try:
         if wait_for_it:
             src.open_later()
@@ -118,7 +124,6 @@ def open_hid(
         raise DeviceError(str(exc).splitlines()[0] + " (see 'bridge devices' for the udev rule)") from None
     except HidSourceError as exc:
         raise DeviceError(str(exc)) from None
-    return src
 
 
 @contextlib.contextmanager

@@ -29,6 +29,7 @@ from ._rig import (
     handle_signals,
     load_rig_config,
     make_bus,
+    make_hid,
     open_hid,
     positive_float,
     start_daemon,
@@ -138,10 +139,12 @@ def run_daemon(
     with contextlib.ExitStack() as stack:
         bus = make_bus(cfg, clock)
         stack.callback(bus.close)
-        source = open_hid(hid, clock, backend=hid_backend) if hid else None
+        source = make_hid(hid, clock, backend=hid_backend) if hid else None
         driver = ThreadedInput(source)
         daemon = Daemon(cfg, bus, driver, clock, notifier=notifier_from_env())
         start_daemon(daemon)
+        if source is not None:
+            open_hid(source)
         server = None
         if socket_enabled:
             path = socket_path if socket_path is not None else cfg.socket.resolved_path()

@@ -45,7 +45,7 @@ class Driver:
 
     def send(self, *events: object, dt: float = 0.005) -> None:
         self.t += dt
-        self.s, self.cmd = step(self.s, list(events), self.t, self.p)  # type: ignore[arg-type]
+        self.s, self.cmd = step(self.s, list(events), self.t, self.p)
 
     def idle(self, seconds: float) -> None:
         for _ in range(round(seconds / 0.005)):
@@ -63,7 +63,7 @@ class Driver:
 def params(**mapping: object) -> Params:
     cfg = Config()
     if mapping:
-        cfg = dataclasses.replace(cfg, mapping=dataclasses.replace(MappingConfig(), **mapping))  # type: ignore[arg-type]
+        cfg = dataclasses.replace(cfg, mapping=dataclasses.replace(MappingConfig(), **mapping))
     return params_from_config(cfg)
 
 

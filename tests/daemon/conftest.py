@@ -92,7 +92,7 @@ def config(text: str = "") -> Config:
 
 
 def with_policy(cfg: Config, **kw: object) -> Config:
-    return dataclasses.replace(cfg, policy=dataclasses.replace(cfg.policy, **kw))  # type: ignore[arg-type]
+    return dataclasses.replace(cfg, policy=dataclasses.replace(cfg.policy, **kw))
 
 
 @pytest.fixture
