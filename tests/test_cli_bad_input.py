@@ -198,7 +198,7 @@ def test_replay_bad_input(
 def test_replay_without_dry_run_moves_nothing(work: Path, capsys: pytest.CaptureFixture[str]) -> None:
     code, out, err = run(bridge_cli.main, ["replay", "good.csv", "-o", "out.csv"], capsys)
     assert (code, out) == (2, "")
-    assert_one_line_error(err, "bridge: error: live replay on servos is not available yet")
+    assert_one_line_error(err, "bridge: error: --output: only for --dry-run")
     assert not (work / "out.csv").exists()
 
 

@@ -16,7 +16,6 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -26,7 +25,7 @@ from bridge.config import Config, dump_config
 from bridge.rotation.balls import arcball, camera_delta, project_sphere
 from bridge.rotation.gimbal import pan_tilt_from_quat
 from bridge.rotation.quaternion import multiply
-from tests.servo.conftest import Sim, launch
+from tests.servo.conftest import Sim
 
 FSIM = str(Path(sys.executable).with_name("firmware-sim"))
 BRIDGE = [sys.executable, "-m", "bridge"]
@@ -44,13 +43,6 @@ def umockdev_run() -> str:
             pytest.fail("umockdev-run is missing under CI: .ci/run must install umockdev")
         pytest.skip("umockdev-run not installed (apt-get install umockdev); the real hidraw path is untested")
     return exe
-
-
-@pytest.fixture
-def sim(tmp_path: Path) -> Iterator[Sim]:
-    s = launch(tmp_path)
-    yield s
-    s.stop()
 
 
 def rig_config(tmp_path: Path, sim: Sim, **policy: object) -> Path:

@@ -163,11 +163,13 @@ def test_bad_keyframes_exit_2_one_line_nothing_written(
     assert not out_csv.exists()
 
 
-def test_without_dry_run_refuses(capsys: pytest.CaptureFixture[str]) -> None:
-    code, out, err = run(["replay", str(SURVEY)], capsys)
-    assert code == 2
+def test_without_dry_run_it_plays_live_and_a_missing_bus_is_exit_1(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    code, out, err = run(["replay", str(SURVEY), "--port", str(tmp_path / "no-bus")], capsys)
+    assert code == 1
     assert out == ""
-    assert "use --dry-run" in err
+    assert err == f"bridge: error: {tmp_path / 'no-bus'}: cannot open: No such file or directory\n"
 
 
 def test_bad_rate_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:
