@@ -42,29 +42,113 @@ def test_dump_round_trips() -> None:
 
 
 BAD = [
-    ("[bus]\nbaud = 12\n", "bad.toml: bus.baud: 12 bit/s is below the minimum 9600 bit/s"),
-    ("[bus]\nbaud = '1M'\n", "bad.toml: bus.baud: expected an integer, got the string '1M'"),
-    ("[motion]\nmax_sped_deg_s = 1\n", "bad.toml: motion.max_sped_deg_s: unknown key (did you mean 'max_speed_deg_s'?)"),
-    ("[mothion]\n", "bad.toml: mothion: unknown key (did you mean 'motion'?)"),
-    ("[motion]\nmax_speed_deg_s = 0\n", "bad.toml: motion.max_speed_deg_s: 0.0 deg/s must be above 0.0 deg/s"),
-    ("[motion]\nmax_speed_deg_s = nan\n", "bad.toml: motion.max_speed_deg_s: expected a finite number, got nan"),
-    ("[mapping]\nmode = 'arcbal'\n", "bad.toml: mapping.mode: the string 'arcbal' is not one of arcball, trackball, rate, euler (did you mean 'arcball'?)"),
-    ("[bus\n", "bad.toml: not valid TOML: Expected ']' at the end of a table declaration (at line 1, column 5)"),
-    ("[[joints]]\nname='pan'\naxis='pan'\n", "bad.toml: joints: a pan joint and a tilt joint are needed"),
-    ("[[joints]]\nid=1\naxis='pan'\nname='a'\n[[joints]]\nid=1\naxis='tilt'\nname='b'\n", "bad.toml: joints[1].id: 1 is already used by joints[0]"),
-    ("[[joints]]\nid=1\naxis='pan'\nname='a'\n[[joints]]\nid=2\naxis='tilt'\nname='b'\nmin_deg=-95.0\n", "bad.toml: joints[1]: a tilt joint's limits must lie within [-90, 90] deg (tilt is elevation)"),
-    ("[[joints]]\nid=1\naxis='pan'\nname='a'\nmodel='XL430'\n", "bad.toml: joints[0].model: unknown model 'XL430' (did you mean 'XL430-W250'?) (one of XL430-W250, XM430-W350, XC330-M288, AX-12A)"),
-    ("[[joints]]\nid=1\naxis='pan'\nname='a'\nmin_deg=-200.0\nmax_deg=200.0\n[[joints]]\nid=2\naxis='tilt'\nname='b'\n", 'bad.toml: joints[0].max_deg: limits span 400 deg, more than the one turn of position mode; use mode = "extended_position"'),
-    ("[buttons]\n1 = 'recal:a'\n", "bad.toml: buttons.1: unknown action 'recal:a' (did you mean 'recall:NAME'?)"),
-    ("[buttons]\n40 = 'home'\n", "bad.toml: buttons.40: button numbers are 1 to 32"),
-    ("[wheel]\nupp = 'home'\n", "bad.toml: wheel.upp: unknown key (did you mean 'up'?)"),
-    ("[input]\ndevice = 'usage:keyboard'\n", "bad.toml: input.device: "),
-    ("[socket]\nmode = 0o666\n", "bad.toml: socket.mode: 0o666 gives other users access; the control socket is for its owner and group only"),
-    ("[bus]\nwatchdog_ms = 30\n", "bad.toml: bus.watchdog_ms: 30 is not a multiple of 20 ms (the Bus Watchdog counts 20 ms units)"),
-    ("[bus]\nreturn_delay_us = 3\n", "bad.toml: bus.return_delay_us: 3 is odd (Return Delay Time counts 2 us units)"),
-    ("[presets.'a b']\npan_deg = 1\n", "bad.toml: presets.a b: preset names are letters, digits, - and _"),
-    ("[presets.a]\ntilt_deg = 100\n", "bad.toml: presets.a.tilt_deg: 100.0 deg is above the maximum 90.0 deg"),
-    ("bus = 3\n", "bad.toml: bus: expected a table, got 3"),
+    (
+        "[bus]\nbaud = 12\n",
+        "bad.toml: bus.baud: 12 bit/s is below the minimum 9600 bit/s",
+    ),
+    (
+        "[bus]\nbaud = '1M'\n",
+        "bad.toml: bus.baud: expected an integer, got the string '1M'",
+    ),
+    (
+        "[motion]\nmax_sped_deg_s = 1\n",
+        "bad.toml: motion.max_sped_deg_s: unknown key (did you mean 'max_speed_deg_s'?)",
+    ),
+    (
+        "[mothion]\n",
+        "bad.toml: mothion: unknown key (did you mean 'motion'?)",
+    ),
+    (
+        "[motion]\nmax_speed_deg_s = 0\n",
+        "bad.toml: motion.max_speed_deg_s: 0.0 deg/s must be above 0.0 deg/s",
+    ),
+    (
+        "[motion]\nmax_speed_deg_s = nan\n",
+        "bad.toml: motion.max_speed_deg_s: expected a finite number, got nan",
+    ),
+    (
+        "[mapping]\nmode = 'arcbal'\n",
+        (
+            "bad.toml: mapping.mode: the string 'arcbal' is not one of arcball, trackball, rate, "
+            "euler (did you mean 'arcball'?)"
+        ),
+    ),
+    (
+        "[bus\n",
+        "bad.toml: not valid TOML: Expected ']' at the end of a table declaration (at line 1, column 5)",
+    ),
+    (
+        "[[joints]]\nname='pan'\naxis='pan'\n",
+        "bad.toml: joints: a pan joint and a tilt joint are needed",
+    ),
+    (
+        "[[joints]]\nid=1\naxis='pan'\nname='a'\n[[joints]]\nid=1\naxis='tilt'\nname='b'\n",
+        "bad.toml: joints[1].id: 1 is already used by joints[0]",
+    ),
+    (
+        "[[joints]]\nid=1\naxis='pan'\nname='a'\n[[joints]]\nid=2\naxis='tilt'\nname='b'\nmin_deg=-95.0\n",
+        "bad.toml: joints[1]: a tilt joint's limits must lie within [-90, 90] deg (tilt is elevation)",
+    ),
+    (
+        "[[joints]]\nid=1\naxis='pan'\nname='a'\nmodel='XL430'\n",
+        (
+            "bad.toml: joints[0].model: unknown model 'XL430' (did you mean 'XL430-W250'?) (one of "
+            "XL430-W250, XM430-W350, XC330-M288, AX-12A)"
+        ),
+    ),
+    (
+        (
+            "[[joints]]\nid=1\naxis='pan'\nname='a'\nmin_deg=-200.0\nmax_deg=200.0\n[[joints]]\nid=2"
+            "\naxis='tilt'\nname='b'\n"
+        ),
+        (
+            "bad.toml: joints[0].max_deg: limits span 400 deg, more than the one turn of position "
+            'mode; use mode = "extended_position"'
+        ),
+    ),
+    (
+        "[buttons]\n1 = 'recal:a'\n",
+        "bad.toml: buttons.1: unknown action 'recal:a' (did you mean 'recall:NAME'?)",
+    ),
+    (
+        "[buttons]\n40 = 'home'\n",
+        "bad.toml: buttons.40: button numbers are 1 to 32",
+    ),
+    (
+        "[wheel]\nupp = 'home'\n",
+        "bad.toml: wheel.upp: unknown key (did you mean 'up'?)",
+    ),
+    (
+        "[input]\ndevice = 'usage:keyboard'\n",
+        "bad.toml: input.device: ",
+    ),
+    (
+        "[socket]\nmode = 0o666\n",
+        (
+            "bad.toml: socket.mode: 0o666 gives other users access; the control socket is for its "
+            "owner and group only"
+        ),
+    ),
+    (
+        "[bus]\nwatchdog_ms = 30\n",
+        "bad.toml: bus.watchdog_ms: 30 is not a multiple of 20 ms (the Bus Watchdog counts 20 ms units)",
+    ),
+    (
+        "[bus]\nreturn_delay_us = 3\n",
+        "bad.toml: bus.return_delay_us: 3 is odd (Return Delay Time counts 2 us units)",
+    ),
+    (
+        "[presets.'a b']\npan_deg = 1\n",
+        "bad.toml: presets.a b: preset names are letters, digits, - and _",
+    ),
+    (
+        "[presets.a]\ntilt_deg = 100\n",
+        "bad.toml: presets.a.tilt_deg: 100.0 deg is above the maximum 90.0 deg",
+    ),
+    (
+        "bus = 3\n",
+        "bad.toml: bus: expected a table, got 3",
+    ),
 ]
 
 
