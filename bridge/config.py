@@ -118,16 +118,6 @@ def _f(
     return field(default=default, metadata=meta)
 
 
-def _check_selector(text: str) -> str | None:
-    from bridge.hid.select import parse_selector
-
-    try:
-        parse_selector(text)
-    except InputError as exc:
-        return str(exc)
-    return None
-
-
 def _check_model(text: str) -> str | None:
     if text in MODELS:
         return None
@@ -303,9 +293,7 @@ class InputConfig:
     """``[input]``: the trackball."""
 
     device: str = _f(
-        "usage:mouse",
-        "HID selector: VID:PID[:SERIAL], serial:S, path:/dev/hidrawN, name:N, usage:mouse",
-        check=_check_selector,
+        "usage:mouse", "HID selector: VID:PID[:SERIAL], serial:S, path:/dev/hidrawN, name:N, usage:mouse"
     )
 
 

@@ -119,10 +119,6 @@ BAD = [
         "bad.toml: wheel.upp: unknown key (did you mean 'up'?)",
     ),
     (
-        "[input]\ndevice = 'usage:keyboard'\n",
-        "bad.toml: input.device: ",
-    ),
-    (
         "[socket]\nmode = 0o666\n",
         (
             "bad.toml: socket.mode: 0o666 gives other users access; the control socket is for its "
@@ -187,3 +183,16 @@ def test_actions() -> None:
         parse_action("mapping:fast")
     with pytest.raises(ValueError, match="euler axis must be x, y or z"):
         parse_action("euler:w")
+
+
+def test_a_bad_input_device_is_refused_before_anything_opens(tmp_path: Path) -> None:
+    import argparse
+
+    from bridge.cli._rig import load_rig_config
+
+    cfg = tmp_path / "rig.toml"
+    cfg.write_text("[input]\ndevice = 'usage:keyboard'\n")
+    args = argparse.Namespace(config=str(cfg), port=None, baud=None)
+    with pytest.raises(InputError) as info:
+        load_rig_config(args)
+    assert str(info.value).startswith(f"{cfg}: input.device: ")

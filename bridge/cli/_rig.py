@@ -77,7 +77,20 @@ def load_rig_config(args: argparse.Namespace) -> Config:
     else:
         path = default_config_path()
         cfg = load_config(path) if path is not None else Config()
-    return cfg.with_overrides(port=getattr(args, "port", None), baud=getattr(args, "baud", None))
+    cfg = cfg.with_overrides(port=getattr(args, "port", None), baud=getattr(args, "baud", None))
+    check_input_device(cfg)
+    return cfg
+
+
+def check_input_device(cfg: Config) -> None:
+    """``input.device`` must be a selector ``bridge hid`` takes (checked here: the config module is pure
+    data and knows no HID); the error names the file and the key."""
+    from bridge.hid.select import parse_selector
+
+    try:
+        parse_selector(cfg.input.device)
+    except InputError as exc:
+        raise InputError(f"{cfg.source}: input.device: {exc}") from None
 
 
 def make_bus(cfg: Config, clock: Clock) -> ServoBus:
