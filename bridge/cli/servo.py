@@ -313,6 +313,7 @@ def _set_id(args: argparse.Namespace, link: DxlLink, table: ModelTable) -> int:
 
 
 def _set_baud(args: argparse.Namespace, cfg: Config, link: DxlLink, table: ModelTable) -> int:
+    from bridge.servo.control_table import with_article
 
     sid, baud = args.id, args.new
     index = table.baud_index(baud)
@@ -320,7 +321,7 @@ def _set_baud(args: argparse.Namespace, cfg: Config, link: DxlLink, table: Model
         rates = ", ".join(str(v) for v in sorted(set(table.baud_rates.values())))
         if link.protocol == 1:
             rates = "2000000 / (n + 1) for n = 0..254"
-        raise InputError(f"N: {baud} bit/s is not a {table.name} baud rate ({rates})")
+        raise InputError(f"N: {baud} bit/s is not {with_article(table.name)} baud rate ({rates})")
     new_baud = table.baud_rates[index]
     old_baud = link.port.baudrate
     item = table.item("Baud Rate")

@@ -86,6 +86,8 @@ class BusPort(dynamixel_sdk.PortHandler):  # type: ignore[misc]  # the SDK ships
         self._direct = False  # os.read/os.write on the descriptor (plain pyserial Serial)
         self._poller: select.poll | None = None
         self._deadline = 0.0
+        #: the reply timeout the SDK's last transaction got (seconds)
+        self.last_timeout_s = 0.0
 
     # -- opening and closing -------------------------------------------------------------------------
     def open(self) -> None:
@@ -288,6 +290,7 @@ class BusPort(dynamixel_sdk.PortHandler):  # type: ignore[misc]  # the SDK ships
         self._arm(msec / 1000.0)
 
     def _arm(self, seconds: float) -> None:
+        self.last_timeout_s = seconds
         now = time.monotonic()
         self._deadline = now + seconds
         self.packet_start_time = now * 1000.0

@@ -204,17 +204,16 @@ class RigUnits:
             raise ValueError(f"expected {len(self._limits)} goals, got {len(angles)}")
         ticks = []
         clamped = 0
-        isfinite = math.isfinite
         for k, a in enumerate(angles):
             lo, hi, tlo, thi, zero, per_rad = self._limits[k]
+            if a - a:  # not 0.0: inf or NaN (cheaper than math.isfinite on the per-tick path)
+                raise ValueError(f"goal of joint {self.names[k]} is not finite: {a!r}")
             if a < lo:
                 a = lo
                 clamped += 1
             elif a > hi:
                 a = hi
                 clamped += 1
-            elif not isfinite(a):  # NaN compares false both ways
-                raise ValueError(f"goal of joint {self.names[k]} is not finite: {a!r}")
             t = round(zero + a * per_rad)
             ticks.append(tlo if t < tlo else thi if t > thi else t)
         return ticks, clamped
