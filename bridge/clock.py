@@ -6,10 +6,11 @@
 
 from __future__ import annotations
 
+import threading
 import time
 from typing import Protocol
 
-__all__ = ["Clock", "FakeClock", "SystemClock"]
+__all__ = ["Clock", "FakeClock", "InterruptibleClock", "SystemClock"]
 
 
 class Clock(Protocol):
@@ -27,6 +28,18 @@ class SystemClock:
     def sleep(self, seconds: float) -> None:
         if seconds > 0:
             time.sleep(seconds)
+
+
+class InterruptibleClock(SystemClock):
+    """The real clock whose ``sleep`` ends early when ``stop`` is set (a reader thread that sleeps
+    between rescans of a missing device notices a stop request at once)."""
+
+    def __init__(self, stop: threading.Event) -> None:
+        self._stop = stop
+
+    def sleep(self, seconds: float) -> None:
+        if seconds > 0:
+            self._stop.wait(seconds)
 
 
 class FakeClock:

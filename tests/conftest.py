@@ -1,11 +1,15 @@
-"""Shared pytest options: opt-in hardware tests."""
+"""Shared pytest options (opt-in hardware tests) and the simulator fixture the command tests share."""
 
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 from hypothesis import settings
+
+from tests.servo.conftest import Sim, launch
 
 # Property tests: no per-example deadline (the machines are shared and noisy). Under CI the examples are
 # derandomized, so a CI run is reproducible; locally each run explores new examples.
@@ -33,3 +37,11 @@ def hw_hid(request: pytest.FixtureRequest) -> str:
     if not sel:
         pytest.skip("needs a real HID trackball: pass --hw-hid VID:PID")
     return str(sel)
+
+
+@pytest.fixture
+def sim(tmp_path: Path) -> Iterator[Sim]:
+    """``firmware-sim dxl`` with two XL430-W250 at 1 Mbit/s (no wire timing), its ready line awaited."""
+    s = launch(tmp_path)
+    yield s
+    s.stop()

@@ -9,6 +9,7 @@ Subcommand modules import heavy things (numpy, scipy, matplotlib, hidapi, the SD
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import os
 import sys
@@ -62,4 +63,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 141
+    if argv is None and getattr(args, "fast_exit", False):
+        _fast_exit(code)
     return code
+
+
+def _fast_exit(code: int) -> None:
+    """The daemon commands end here once everything is closed and written: flush, then leave without
+    tearing the interpreter down (50-90 ms on a small machine with numpy loaded), so SIGTERM ->
+    exit stays well inside 200 ms. Only for the console command, never for in-process callers."""
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(OSError, ValueError):
+            stream.flush()
+    os._exit(code)

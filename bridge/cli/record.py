@@ -47,7 +47,7 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
     when.add_argument("--on-button", type=_button, metavar="N", help="one keyframe per press of button N")
     p.add_argument("--duration", type=positive_float, metavar="S", help="stop after S seconds")
     p.add_argument("--socket", metavar="PATH", help="control socket path (overrides socket.path)")
-    p.set_defaults(func=_run)
+    p.set_defaults(func=_run, fast_exit=True)
 
 
 class Recorder:

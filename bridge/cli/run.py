@@ -16,6 +16,7 @@ import argparse
 import contextlib
 import logging
 import sys
+import threading
 from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -70,7 +71,7 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
     p.add_argument("--summary", metavar="OUT.json", help="write the run's summary (rates, latency) as JSON")
     for add_options in OPTION_HOOKS:
         add_options(p)
-    p.set_defaults(func=_run)
+    p.set_defaults(func=_run, fast_exit=True)
 
 
 #: Services beside the loop (remote operation, the web console). An option hook adds a service's
@@ -128,7 +129,7 @@ def run_daemon(
     tick_observers: list[Callable[[TickInfo], None]] | None = None,
 ) -> int:
     """Open everything, run the loop, close everything. Shared with ``bridge record``."""
-    from bridge.clock import SystemClock
+    from bridge.clock import InterruptibleClock, SystemClock
     from bridge.daemon.inputs import ThreadedInput
     from bridge.daemon.loop import Daemon, Reload
     from bridge.daemon.sdnotify import notifier_from_env
@@ -139,8 +140,9 @@ def run_daemon(
     with contextlib.ExitStack() as stack:
         bus = make_bus(cfg, clock)
         stack.callback(bus.close)
-        source = make_hid(hid, clock, backend=hid_backend) if hid else None
-        driver = ThreadedInput(source)
+        stop_reader = threading.Event()
+        source = make_hid(hid, InterruptibleClock(stop_reader), backend=hid_backend) if hid else None
+        driver = ThreadedInput(source, stop_event=stop_reader)
         daemon = Daemon(cfg, bus, driver, clock, notifier=notifier_from_env())
         start_daemon(daemon)
         if source is not None:

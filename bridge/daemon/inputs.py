@@ -68,7 +68,7 @@ class InputDriver(Protocol):
 
     def take(self) -> list[object]: ...
 
-    def stop(self) -> None: ...
+    def stop(self, wait: float = 0.0) -> None: ...
 
 
 class ThreadedInput:
@@ -76,10 +76,18 @@ class ThreadedInput:
 
     SLICE_S = 0.05  # the reader's longest wait, so that it notices a stop request soon
 
-    def __init__(self, source: InputSource | None, inbox: Inbox | None = None) -> None:
+    def __init__(
+        self,
+        source: InputSource | None,
+        inbox: Inbox | None = None,
+        *,
+        stop_event: threading.Event | None = None,
+    ) -> None:
+        """``stop_event``: the event that ends the reader (give the same one to the source's
+        :class:`~bridge.clock.InterruptibleClock`, so its rescan sleeps end at once too)."""
         self.source = source
         self.inbox = inbox if inbox is not None else Inbox()
-        self._stop = threading.Event()
+        self._stop = stop_event if stop_event is not None else threading.Event()
         self._thread: threading.Thread | None = None
         self.error: BaseException | None = None
 
@@ -104,6 +112,8 @@ class ThreadedInput:
             log.exception("the trackball reader stopped")
             self.error = exc
             self.inbox.wake()
+        finally:
+            src.close()  # only this thread ever touches the device
 
     def wait(self, timeout: float) -> None:
         self.inbox.wait(timeout)
@@ -111,15 +121,15 @@ class ThreadedInput:
     def take(self) -> list[object]:
         return self.inbox.drain()
 
-    def stop(self) -> None:
+    def stop(self, wait: float = 0.0) -> None:
+        """Ask the reader to stop; it closes the device itself within one wait slice. ``wait``: how
+        long to wait for that (the daemon does not: its shutdown policy is already applied)."""
         self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=2.0 * self.SLICE_S)
-            if self._thread.is_alive():  # never close a device another thread is reading
-                log.warning("the trackball reader did not stop in time; leaving the device open")
-                return
-        if self.source is not None:
-            self.source.close()
+        if self._thread is None:
+            if self.source is not None:
+                self.source.close()
+            return
+        self._thread.join(timeout=wait)
 
 
 class DirectInput:
@@ -157,6 +167,6 @@ class DirectInput:
     def take(self) -> list[object]:
         return self.inbox.drain()
 
-    def stop(self) -> None:
+    def stop(self, wait: float = 0.0) -> None:
         if self.source is not None:
             self.source.close()
