@@ -11,6 +11,8 @@ warm-up round each (A B C D A B C D ...):
 - ``bus.cycle``: the same bus, ``DxlBus.cycle`` (both packets in one write);
 - ``sdk``: the stock SDK, ``PortHandler`` + ``GroupSyncWrite`` (``changeParam`` + ``txPacket``) +
   ``GroupSyncRead.fastSyncRead`` + ``getData``;
+- ``sdk.busport``: the same SDK groups on the bus's port handler (waiting in ``poll()``): what the
+  SDK's packet code costs without its busy-wait;
 - ``raw``: pre-encoded Sync Write and Fast Sync Read bytes in one ``os.write``, then ``select()`` until the
   known 24-byte reply is in (the floor any host code can reach on this pty; no CRC check, no parsing);
 - ``naive``: the stock SDK one servo at a time, ``write4ByteTxRx`` x 2 + ``read4ByteTxRx`` x 2 (where
@@ -21,7 +23,11 @@ cycles/s and CPU per cycle (``time.process_time``, user + system), median and [m
 per-round ratios of the bus against the baselines; the share of the wire limit (64 bytes x 10 bits / baud
 per cycle, RDT 0) reached. Failed cycles (a read that got no or a bad reply) are counted.
 
-    uv run python bench/bench_servo_bus.py [--rounds 10] [--cycles 1000] [--scenario all|wire1m|nowire1m|wire4m]
+Before the cycles, once: a ping to a silent ID and a broadcast ping (two servos), stock SDK against the
+bus's port handler, wall time and CPU each.
+
+    uv run python bench/bench_servo_bus.py [--rounds 10] [--cycles 1000]
+                                           [--scenario all|wire1m|nowire1m|wire4m]
 """
 
 from __future__ import annotations
@@ -131,9 +137,10 @@ def make_bus_cycle(path: Path, baud: int) -> tuple[Callable[[int], int], Callabl
     return run, bus.close
 
 
-def make_sdk(path: Path, baud: int) -> tuple[Callable[[int], int], Callable[[], None]]:
-    port = sdk.PortHandler(str(path))
-    assert port.openPort() and port.setBaudRate(baud)
+def make_sdk(path: Path, baud: int, port: Any = None) -> tuple[Callable[[int], int], Callable[[], None]]:
+    if port is None:
+        port = sdk.PortHandler(str(path))
+        assert port.openPort() and port.setBaudRate(baud)
     packet = sdk.PacketHandler(2.0)
     gsw = sdk.GroupSyncWrite(port, packet, A_GOAL, 4)
     gsr = sdk.GroupSyncRead(port, packet, A_PRESENT, 4)
@@ -156,6 +163,15 @@ def make_sdk(path: Path, baud: int) -> tuple[Callable[[int], int], Callable[[], 
         return fails
 
     return run, port.closePort
+
+
+def make_sdk_busport(path: Path, baud: int) -> tuple[Callable[[int], int], Callable[[], None]]:
+    """The SDK's groups on the bus's port handler: its packet code's cost without the busy-wait."""
+    from bridge.servo.port import BusPort
+
+    port = BusPort(str(path), baud, usb_latency_s=0.001, return_delay_s=0.0)
+    port.open()
+    return make_sdk(path, baud, port)
 
 
 def make_naive(path: Path, baud: int) -> tuple[Callable[[int], int], Callable[[], None]]:
@@ -207,9 +223,46 @@ CANDIDATES: dict[str, Callable[[Path, int], tuple[Callable[[int], int], Callable
     "bus": make_bus,
     "bus.cycle": make_bus_cycle,
     "sdk": make_sdk,
+    "sdk.busport": make_sdk_busport,
     "raw": make_raw,
     "naive": make_naive,
 }
+
+
+def waiting(path: Path, baud: int) -> None:
+    """A ping to a silent ID and a broadcast ping: the stock SDK against the bus's port handler."""
+    from bridge.servo.link import DxlLink
+    from bridge.servo.port import BusPort
+    from bridge.servo.scan import scan
+
+    packet = sdk.PacketHandler(2.0)
+    stock = sdk.PortHandler(str(path))
+    assert stock.openPort() and stock.setBaudRate(baud)
+    ours = BusPort(str(path), baud, usb_latency_s=0.001)
+    ours.open()
+    link = DxlLink(ours, 2)
+    print(f"\n## waiting for replies at {baud} bit/s (usb_latency_ms 1 for ours), 10 each, median")
+
+    def timed(call: Callable[[], object]) -> tuple[float, float]:
+        walls, cpus = [], []
+        for _ in range(10):
+            c0, t0 = time.process_time(), time.perf_counter()
+            call()
+            t1, c1 = time.perf_counter(), time.process_time()
+            walls.append((t1 - t0) * 1e3)
+            cpus.append((c1 - c0) * 1e3)
+        return statistics.median(walls), statistics.median(cpus)
+
+    rows = [
+        ("ping to silent ID 9, stock SDK", timed(lambda: packet.ping(stock, 9))),
+        ("ping to silent ID 9, BusPort", timed(lambda: link.ping(9))),
+        ("broadcast ping, stock SDK broadcastPing", timed(lambda: packet.broadcastPing(stock))),
+        ("broadcast ping, bridge scan (one baud)", timed(lambda: scan(ours, 2, [baud]))),
+    ]
+    for name, (wall, cpu) in rows:
+        print(f"{name:42s} wall {wall:8.2f} ms   CPU {cpu:8.2f} ms")
+    stock.closePort()
+    ours.close()
 
 
 def measure(run: Callable[[int], int], n: int) -> tuple[float, float, int]:
@@ -227,14 +280,16 @@ def ratio(xs: list[float]) -> str:
     return f"{statistics.median(xs):5.2f} [{min(xs):5.2f}, {max(xs):5.2f}]"
 
 
-def scenario(name: str, rounds: int, cycles: int, tmp: Path) -> None:
+def scenario(name: str, rounds: int, cycles: int, tmp: Path, first: bool = False) -> None:
     baud, wire = SCENARIOS[name]
     path = tmp / f"dxl-{name}"
     sim = Sim(path, baud, wire)
     try:
         made: dict[str, Any] = {}
         made["bus"] = make_bus(path, baud)  # first: its setup writes Return Delay Time 0
-        for key in ("bus.cycle", "sdk", "raw", "naive"):
+        if first:
+            waiting(path, baud)
+        for key in ("bus.cycle", "sdk", "sdk.busport", "raw", "naive"):
             made[key] = CANDIDATES[key](path, baud)
         results = {key: Result() for key in made}
         naive_cycles = max(50, cycles // 4)
@@ -254,17 +309,19 @@ def scenario(name: str, rounds: int, cycles: int, tmp: Path) -> None:
     wire_text = "wire timing" if wire else "no wire timing"
     print(f"\n## {baud} bit/s, {wire_text}: {rounds} rounds x {cycles} cycles (naive: {naive_cycles})")
     print(f"wire limit {limit:.0f} cycles/s (64 bytes a cycle, RDT 0)")
-    print(f"{'candidate':9s} {'cycles/s median [min, max]':>30s} {'CPU us/cycle median [min, max]':>31s}  wire%  fails")
+    head = f"{'candidate':11s} {'cycles/s median [min, max]':>30s} {'CPU us/cycle median [min, max]':>31s}"
+    print(f"{head}  wire%  fails")
     for key, r in results.items():
         share = statistics.median(r.rates) / limit * 100
-        print(f"{key:9s} {med(r.rates):>30s} {med(r.cpu_us):>31s} {share:6.1f} {r.failures:6d}")
+        print(f"{key:11s} {med(r.rates):>30s} {med(r.cpu_us):>31s} {share:6.1f} {r.failures:6d}")
     for cand in ("bus", "bus.cycle"):
         b = results[cand]
-        for base in ("sdk", "raw", "naive"):
+        for base in ("sdk", "sdk.busport", "raw", "naive"):
             o = results[base]
             rate_r = [x / y for x, y in zip(b.rates, o.rates, strict=True)]
             cpu_r = [x / y for x, y in zip(b.cpu_us, o.cpu_us, strict=True)]
-            print(f"{cand:9s} / {base:5s}: rate x{ratio(rate_r)}   CPU per cycle x{ratio(cpu_r)}   (per-round)")
+            rates, cpus = ratio(rate_r), ratio(cpu_r)
+            print(f"{cand:9s} / {base:11s}: rate x{rates}   CPU per cycle x{cpus}   (per-round)")
 
 
 def main() -> int:
@@ -278,8 +335,8 @@ def main() -> int:
     print(f"# {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, Python {sys.version.split()[0]}")
     names = list(SCENARIOS) if args.scenario == "all" else [args.scenario]
     with tempfile.TemporaryDirectory(prefix="bench-servo-") as tmp:
-        for name in names:
-            scenario(name, args.rounds, args.cycles, Path(tmp))
+        for k, name in enumerate(names):
+            scenario(name, args.rounds, args.cycles, Path(tmp), first=k == 0)
     return 0
 
 

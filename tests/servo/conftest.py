@@ -139,3 +139,15 @@ class Probe:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def ax_joints() -> list[JointConfig]:
+    """A pan-tilt of two AX-12A (Protocol 1.0): 1024 ticks per 300 degrees, centre tick 512."""
+    return [
+        JointConfig(
+            name="pan", id=1, axis="pan", model="AX-12A", zero_tick=512, min_deg=-150.0, max_deg=149.0
+        ),
+        JointConfig(
+            name="tilt", id=2, axis="tilt", model="AX-12A", zero_tick=512, min_deg=-60.0, max_deg=85.0
+        ),
+    ]

@@ -15,7 +15,7 @@ from bridge.clock import Clock, FakeClock, SystemClock
 from bridge.servo.bus import DxlBus
 from bridge.servo.interface import HardwareFault
 
-from .conftest import Probe, Sim, SimFactory, rig
+from .conftest import Probe, Sim, SimFactory, ax_joints, rig
 
 POLL = 0.2  # 1 / error_poll_hz (5 Hz)
 
@@ -232,4 +232,17 @@ def test_poll_works_with_either_read(start_sim: SimFactory, fast_read: bool) -> 
     assert r.faults == (HardwareFault(0, 1, 0x01, ("input_voltage",), False),)
     assert r.faulted == frozenset()
     assert bus.stats.extra["error_polls"] >= 1
+    bus.close()
+
+
+def test_protocol_1_hardware_error_from_the_status_bits(start_sim: SimFactory) -> None:
+    sim = start_sim(model="AX-12A")
+    joints = ax_joints()
+    bus = DxlBus.from_config(rig(sim.path, joints=joints, protocol=1), FakeClock())
+    bus.open()
+    sim.ctl(cmd="hardware_error", id=2, kind="overload")
+    r = bus.read()
+    assert r.faults == (HardwareFault(1, 2, 0x20, ("overload",), True),)
+    assert r.faulted == frozenset({1})
+    assert bus.read().faults == ()
     bus.close()

@@ -11,12 +11,11 @@ from pathlib import Path
 
 import pytest
 
-from bridge.config import JointConfig
 from bridge.servo.bus import DxlBus
 from bridge.servo.interface import BusReading
 from bridge.servo.protocol2 import FastSyncRead, SyncWrite
 
-from .conftest import Probe, SimFactory, rig
+from .conftest import Probe, SimFactory, ax_joints, rig
 from .test_port import trace_records
 
 TICK = 2 * math.pi / 4096
@@ -106,11 +105,7 @@ def test_plain_sync_read_when_fast_read_is_off(start_sim: SimFactory) -> None:
 
 def test_protocol_1_ax12a(start_sim: SimFactory) -> None:
     sim = start_sim(model="AX-12A")
-    ax = dict(model="AX-12A", zero_tick=512, min_deg=-150.0, max_deg=149.0)
-    joints = [
-        JointConfig(name="pan", id=1, axis="pan", **ax),  # type: ignore[arg-type]
-        JointConfig(name="tilt", id=2, axis="tilt", **{**ax, "min_deg": -60.0, "max_deg": 85.0}),  # type: ignore[arg-type]
-    ]
+    joints = ax_joints()
     bus = DxlBus.from_config(rig(sim.path, joints=joints, protocol=1))
     first = bus.open()
     assert first.positions == (0.0, 0.0)
