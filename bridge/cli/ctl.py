@@ -24,12 +24,14 @@ from typing import Any
 from bridge.errors import DeviceError, InputError
 
 from ._one_line import add_parser
+from ._remote_ctl import add_ctl_args, run_remote
 
 
 def register(sub: argparse._SubParsersAction[Any]) -> None:
     p = add_parser(sub, "ctl", help="control a running daemon (state, goto, presets, replay, watch)")
     p.add_argument("--socket", metavar="PATH", help="the daemon's control socket (default: from the config)")
     p.add_argument("--config", metavar="FILE", help="take the socket path from this config")
+    add_ctl_args(p)  # --remote KEY: the same commands over Zenoh (bridge/cli/_remote_ctl.py)
     cmds = p.add_subparsers(dest="ctl_command", metavar="COMMAND", required=True)
     add_parser(cmds, "state", help="the daemon's state (JSON)")
     add_parser(cmds, "stats", help="loop statistics: rate, jitter, latency (JSON)")
@@ -127,6 +129,8 @@ def _message(args: argparse.Namespace) -> dict[str, Any]:
 def _run(args: argparse.Namespace) -> int:
     from bridge.frontend.ctl_client import CtlClient, CtlConnectionError
 
+    if args.remote is not None:
+        return run_remote(args, _message, _line)
     path = _socket_path(args)
     if args.ctl_command == "watch":
         return _watch(path, args)

@@ -100,7 +100,7 @@ def _run(args: argparse.Namespace) -> int:
         return 0
     return run_daemon(
         cfg,
-        hid=args.hid if args.hid is not None else cfg.input.device,
+        hid=args.hid or (None if getattr(args, "no_default_hid", False) else cfg.input.device),
         duration=args.duration,
         socket_path=None if args.no_socket else (Path(args.socket) if args.socket else None),
         socket_enabled=not args.no_socket and cfg.socket.enabled,
@@ -201,3 +201,6 @@ def run_daemon(
         write_summary(summary, result)
         log.info("stopped (%s): %d ticks, %.1f Hz", result["stop"], result["ticks"], result["rate_hz"])
     return 0
+
+
+import bridge.cli._remote_opts  # noqa: E402  (registers bridge run --remote; imports no zenoh)

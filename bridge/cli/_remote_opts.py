@@ -1,0 +1,65 @@
+"""``bridge run --remote KEY [--zenoh-listen ENDPOINT]... [--zenoh-connect ENDPOINT]... [--zenoh-config
+FILE]``: the daemon also served over Zenoh (:mod:`bridge.remote.gimbal`).
+
+Registered on ``bridge run``'s extension points (:data:`bridge.cli.run.OPTION_HOOKS`,
+:data:`bridge.cli.run.SERVICE_HOOKS`). Remote operation is off unless ``--remote`` or ``remote.key`` is
+given; then, without ``--hid``, no trackball is opened on the gimbal's machine. Everything is checked
+before a device opens (a bad key, endpoint or Zenoh file, or Zenoh missing: exit 2).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import logging
+from typing import TYPE_CHECKING, Any
+
+from bridge.errors import InputError
+
+from ._remote import add_zenoh_args, remote_config, rig_key
+from .run import OPTION_HOOKS, SERVICE_HOOKS, Extension
+
+if TYPE_CHECKING:
+    from bridge.daemon.loop import Daemon
+
+log = logging.getLogger(__name__)
+
+
+def add_run_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--remote",
+        type=rig_key,
+        metavar="KEY",
+        help="also serve the rig over Zenoh on key KEY (input, ctl, state, telemetry; docs/remote.md)",
+    )
+    add_zenoh_args(p, listen=True)
+
+
+def remote_service(args: argparse.Namespace, cfg: Any) -> Extension | None:
+    key = args.remote or cfg.remote.key
+    if not key:
+        if args.zenoh_listen or args.zenoh_connect or args.zenoh_config:
+            raise InputError("--zenoh-listen, --zenoh-connect and --zenoh-config need --remote KEY")
+        return None
+    from bridge.remote.session import boot_id, close_session, open_session, session_config
+
+    rcfg = remote_config(args, cfg)
+    zc = session_config(rcfg)  # Zenoh missing, a bad file or endpoint: exit 2 before anything opens
+    args.no_default_hid = True  # remote input instead of the config's trackball, unless --hid says
+
+    def start(daemon: Daemon, stack: contextlib.ExitStack) -> None:
+        from bridge.remote.gimbal import GimbalService
+
+        session = open_session(zc)
+        stack.callback(close_session, session)
+        service = GimbalService(session, key, daemon.inbox, daemon.hub, daemon.clock, rcfg, boot=boot_id())
+        service.start()
+        stack.callback(service.close)
+        where = ", ".join(rcfg.listen) or "Zenoh's default endpoints"
+        log.info("remote: rig %s on Zenoh (listening on %s)", key, where)
+
+    return start
+
+
+OPTION_HOOKS.append(add_run_options)
+SERVICE_HOOKS.append(remote_service)

@@ -1,0 +1,268 @@
+"""The gimbal's side: a running daemon served on its key expression KEY (``docs/remote.md``).
+
+- ``KEY/input`` (subscriber): operators' input messages. Each operator (client name) has an
+  :class:`~bridge.remote.tracker.OperatorTracker`; its events go to the loop as
+  :class:`~bridge.daemon.inbox.Steer` items under the client ``remote:NAME``, which the loop applies
+  only while that client holds the lease (heartbeats renew it). An operator silent for
+  ``remote.input_timeout_s`` gets ``InputLost`` (``policy.input_lost`` applies) from the watchdog thread.
+- ``KEY/ctl`` (queryable): a control message (the control socket's, ``docs/control-socket.md``) as the
+  query's payload; the reply is the loop's reply. The message's ``client`` names the lease holder
+  (``remote:NAME``; without one, ``remote:anonymous``). Queries are reliable (a reply or a timeout).
+- ``KEY/state`` (queryable): the daemon's state (the ``state`` reply's object).
+- ``KEY/telemetry`` (publisher): the telemetry records of the loop's hub, at most
+  ``remote.telemetry_hz`` a second, best effort, the newest first (a slow link drops the older ones).
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+from typing import TYPE_CHECKING, Any
+
+from bridge.config import RemoteConfig
+from bridge.control.events import InputLost
+from bridge.daemon.inbox import Inbox, Request, Steer
+from bridge.daemon.telemetry import TelemetryHub
+from bridge.remote.protocol import (
+    ProtocolError,
+    ctl_key,
+    decode_json,
+    encode_json,
+    input_key,
+    parse_input,
+    state_key,
+    telemetry_key,
+)
+from bridge.remote.session import import_zenoh, zenoh_error
+from bridge.remote.tracker import OperatorTracker, input_time
+
+if TYPE_CHECKING:
+    import zenoh
+
+    from bridge.clock import Clock
+
+log = logging.getLogger(__name__)
+
+__all__ = ["CLIENT_PREFIX", "MAX_OPERATORS", "REPLY_TIMEOUT_S", "GimbalService", "client_of"]
+
+#: Every remote client's lease name starts with this (a remote client cannot pose as a local one).
+CLIENT_PREFIX = "remote:"
+#: Operators tracked at once; the one silent longest is forgotten to make room.
+MAX_OPERATORS = 64
+REPLY_TIMEOUT_S = 2.0
+_NAME_CHARS = frozenset("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789-_.:@")
+
+
+def client_of(message: object) -> str:
+    """The lease name of a control message's sender: ``remote:`` + its ``client`` field."""
+    name = message.get("client") if isinstance(message, dict) else None
+    if isinstance(name, str) and 0 < len(name) <= 64 and set(name) <= _NAME_CHARS:
+        return CLIENT_PREFIX + name
+    return CLIENT_PREFIX + "anonymous"
+
+
+class GimbalService:
+    """Serves a daemon's inbox and telemetry hub on ``key`` over ``session`` until :meth:`close`."""
+
+    def __init__(
+        self,
+        session: zenoh.Session,
+        key: str,
+        inbox: Inbox,
+        hub: TelemetryHub,
+        clock: Clock,
+        rcfg: RemoteConfig,
+        *,
+        boot: str = "",
+    ) -> None:
+        self.session = session
+        self.key = key
+        self.inbox = inbox
+        self.hub = hub
+        self.clock = clock
+        self.rcfg = rcfg
+        self.boot = boot
+        self.trackers: dict[str, OperatorTracker] = {}
+        self.bad_messages = 0
+        self.published = 0
+        self._lock = threading.Lock()
+        self._wake = threading.Event()
+        self._closing = threading.Event()
+        self._queries: queue.Queue[tuple[str, Any] | None] = queue.Queue(maxsize=256)
+        self._threads: list[threading.Thread] = []
+        self._entities: list[Any] = []
+        self._publisher: Any = None
+        self._warned: set[str] = set()
+
+    # -- lifecycle --------------------------------------------------------------------------------------
+    def start(self) -> None:
+        z = import_zenoh()
+        s = self.session
+        self._publisher = s.declare_publisher(
+            telemetry_key(self.key),
+            congestion_control=z.CongestionControl.DROP,
+            priority=z.Priority.DATA,
+            reliability=z.Reliability.BEST_EFFORT,
+        )
+        self._entities = [
+            self._publisher,
+            s.declare_subscriber(input_key(self.key), self._on_input),
+            s.declare_queryable(ctl_key(self.key), lambda q: self._enqueue("ctl", q)),
+            s.declare_queryable(state_key(self.key), lambda q: self._enqueue("state", q)),
+        ]
+        self._sub = self.hub.subscribe(maxlen=1)
+        for name, target in (
+            ("remote-watchdog", self._watchdog),
+            ("remote-telemetry", self._telemetry),
+            ("remote-queries", self._serve_queries),
+        ):
+            th = threading.Thread(target=target, name=name, daemon=True)
+            th.start()
+            self._threads.append(th)
+        log.info("remote: serving %s (input, ctl, state, telemetry)", self.key)
+
+    def close(self) -> None:
+        if self._closing.is_set():
+            return
+        self._closing.set()
+        self._wake.set()
+        self._sub.close()
+        z = import_zenoh()
+        for ent in self._entities:
+            try:
+                ent.undeclare()
+            except z.ZError as exc:  # the session is closed already: nothing left to undeclare
+                log.debug("remote: undeclare: %s", exc)
+        while True:  # queries still waiting are answered by nobody; drop them so the queriers see the end
+            try:
+                item = self._queries.get_nowait()
+            except queue.Empty:
+                break
+            if item is not None:
+                self._drop(item[1])
+        self._queries.put(None)
+        for th in self._threads:
+            th.join(timeout=1.0)
+
+    # -- input ------------------------------------------------------------------------------------------
+    def _on_input(self, sample: Any) -> None:
+        try:
+            msg = parse_input(decode_json(sample.payload.to_bytes()))
+        except ProtocolError as exc:
+            self.bad_messages += 1
+            text = str(exc)
+            if text not in self._warned and len(self._warned) < 100:
+                self._warned.add(text)
+                log.warning("remote: %s: bad input message: %s", sample.key_expr, text)
+            return
+        now = self.clock.monotonic()
+        with self._lock:
+            tracker = self.trackers.get(msg.client)
+            if tracker is None:
+                if len(self.trackers) >= MAX_OPERATORS:
+                    oldest = min(self.trackers, key=lambda c: self.trackers[c].last_rx or 0.0)
+                    del self.trackers[oldest]
+                tracker = self.trackers[msg.client] = OperatorTracker(self.rcfg.input_timeout_s)
+                log.info("remote: operator %s", msg.client)
+            events = tracker.receive(msg, now)
+        if events is None:
+            return
+        self.inbox.put(Steer(CLIENT_PREFIX + msg.client, events, input_time(msg, now, self.boot)))
+        self._wake.set()
+
+    def _watchdog(self) -> None:
+        while not self._closing.is_set():
+            with self._lock:
+                deadlines = [d for t in self.trackers.values() if (d := t.deadline()) is not None]
+            wait = 1.0 if not deadlines else max(min(deadlines) - self.clock.monotonic(), 0.0)
+            if self._wake.wait(wait):
+                self._wake.clear()
+            now = self.clock.monotonic()
+            lost: list[tuple[str, float]] = []
+            with self._lock:
+                for name, tracker in self.trackers.items():
+                    last = tracker.last_rx
+                    if tracker.check(now) and last is not None:
+                        lost.append((name, now - last))
+            for name, silent in lost:
+                log.warning("remote: operator %s silent for %.3f s: input lost", name, silent)
+                self.inbox.put(Steer(CLIENT_PREFIX + name, [InputLost()]))
+
+    # -- telemetry --------------------------------------------------------------------------------------
+    def _telemetry(self) -> None:
+        period = 1.0 / self.rcfg.telemetry_hz
+        next_t = 0.0
+        z = import_zenoh()
+        while not self._closing.is_set() and not self._sub.closed:
+            rec = self._sub.get(0.5)
+            if rec is None:
+                continue
+            now = self.clock.monotonic()
+            if now < next_t - 0.25 * period:  # (a quarter period early still counts: loop jitter)
+                continue
+            next_t = max(next_t, now - period) + period
+            try:
+                self._publisher.put(encode_json(rec))
+                self.published += 1
+            except (z.ZError, ValueError) as exc:
+                log.debug("remote: telemetry: %s", exc)
+
+    # -- queries ----------------------------------------------------------------------------------------
+    def _enqueue(self, kind: str, query: Any) -> None:
+        try:
+            self._queries.put_nowait((kind, query))
+        except queue.Full:
+            self._reply(query, kind, {"ok": False, "error": "busy: too many queries waiting"})
+
+    def _serve_queries(self) -> None:
+        while True:
+            item = self._queries.get()
+            if item is None:
+                return
+            kind, query = item
+            try:
+                reply = self._answer(kind, query)
+                self._reply(query, kind, reply)
+            finally:
+                self._drop(query)
+
+    def _answer(self, kind: str, query: Any) -> dict[str, Any]:
+        if kind == "state":
+            reply = self._ask({"cmd": "state"}, CLIENT_PREFIX + "state")
+            state = reply.get("state")
+            return state if reply.get("ok") and isinstance(state, dict) else reply
+        payload = query.payload
+        try:
+            msg = decode_json(payload.to_bytes() if payload is not None else b"")
+        except ProtocolError as exc:
+            return {"ok": False, "error": str(exc)}
+        ident = msg.get("id") if isinstance(msg, dict) else None
+        if isinstance(msg, dict) and msg.get("cmd") == "watch":
+            reply = {"ok": False, "error": f"watch: subscribe to {telemetry_key(self.key)} instead"}
+        else:
+            reply = self._ask(msg, client_of(msg))
+        if ident is not None:
+            reply = {**reply, "id": ident}
+        return reply
+
+    def _ask(self, message: Any, client: str) -> dict[str, Any]:
+        req = Request(message, client=client)
+        self.inbox.put(req)
+        reply = req.wait(REPLY_TIMEOUT_S)
+        return reply if reply is not None else {"ok": False, "error": "the daemon did not answer in time"}
+
+    def _reply(self, query: Any, kind: str, reply: dict[str, Any]) -> None:
+        z = import_zenoh()
+        key = state_key(self.key) if kind == "state" else ctl_key(self.key)
+        try:
+            query.reply(key, encode_json(reply))
+        except (z.ZError, ValueError) as exc:
+            log.warning("remote: cannot reply on %s: %s", key, zenoh_error(exc))
+
+    @staticmethod
+    def _drop(query: Any) -> None:
+        try:
+            query.drop()
+        except Exception as exc:  # already finalized: nothing left to release
+            log.debug("remote: query drop: %s", exc)
