@@ -867,3 +867,54 @@ def _toml_value(v: Any) -> str:
     if isinstance(v, list):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
     raise TypeError(f"cannot write {v!r} as TOML")
+
+
+def reference_markdown() -> str:
+    """The key reference of ``docs/config.md`` (a test keeps that page equal to it): one table per
+    config table, each key with its type, default, unit/range and one-line meaning."""
+    out: list[str] = []
+    defaults = Config()
+
+    def num(x: float) -> str:
+        return str(int(x)) if float(x).is_integer() and abs(x) < 1e7 else f"{x:g}"
+
+    def table(title: str, obj: Any, note: str = "") -> None:
+        out.extend([f"### `{title}`", ""])
+        if note:
+            out.extend([note, ""])
+        out.extend(["| key | type | default | range / unit | meaning |", "|---|---|---|---|---|"])
+        hints = typing.get_type_hints(type(obj))
+        for f in dataclasses.fields(obj):
+            if f.metadata.get("internal"):
+                continue
+            meta = f.metadata
+            value = getattr(obj, f.name)
+            shown = f"{value:#o}" if f.name == "mode" and isinstance(value, int) else _toml_value(value)
+            lo, hi, unit = meta.get("lo"), meta.get("hi"), meta.get("unit") or ""
+            rng = ""
+            if lo is not None and hi is not None:
+                rng = f"{'(' if meta.get('lo_open') else '['}{num(lo)}, {num(hi)}]"
+            rng = " ".join(x for x in (rng, unit) if x)
+            out.append(
+                f"| `{f.name}` | {_type_name(hints[f.name])} | `{shown}` | {rng} | {meta.get('doc', '')} |"
+            )
+        out.append("")
+
+    for f in dataclasses.fields(Config):
+        value = getattr(defaults, f.name)
+        if dataclasses.is_dataclass(value):
+            table(f"[{f.name}]", value)
+        elif f.name == "joints":
+            table(
+                "[[joints]]",
+                JointConfig(),
+                "One table per servo. The defaults below are those of a joint table; the default rig has "
+                "two: pan (ID 1, -170..170 deg) and tilt (ID 2, -60..85 deg), as in configs/default.toml.",
+            )
+        elif f.name == "presets":
+            table(
+                "[presets.NAME]",
+                PresetConfig(),
+                "Named poses for `recall:NAME` and `bridge ctl preset NAME`.",
+            )
+    return "\n".join(out)
