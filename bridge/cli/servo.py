@@ -334,6 +334,6 @@ def _set_baud(args: argparse.Namespace, cfg: Config, link: DxlLink, table: Model
     if _wait_for(link, sid) is None:
         raise DeviceError(f"ID {sid}: {old_baud} -> {new_baud} bit/s: no answer at {new_baud} bit/s")
     print(f"ID {sid}: {old_baud} -> {new_baud} bit/s: verified (answers at {new_baud} bit/s)")
-    if cfg.bus.baud != new_baud:
+    if args.baud is None and cfg.bus.baud != new_baud:  # (with --baud the file's value is not in cfg)
         print(f"note: bus.baud in {cfg.source} is {cfg.bus.baud}", file=sys.stderr)
     return 0

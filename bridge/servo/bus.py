@@ -418,8 +418,10 @@ class DxlBus:
 
     # -- reading present state --------------------------------------------------------------------------
     def _reading(self, now: float, present: Present | None, restarted: bool) -> BusReading:
-        faults = tuple(self._new_faults)
-        self._new_faults.clear()
+        faults: tuple[HardwareFault, ...] = ()
+        if self._new_faults:
+            faults = tuple(self._new_faults)
+            self._new_faults.clear()
         if present is None:
             return BusReading(now, None, None, self._connected, False, faults, self._faulted_view)
         ticks, raw_vel = present

@@ -153,6 +153,11 @@ class FakeServoBus:
             frozenset(self._faulted),
         )
 
+    def cycle(self, angles: Sequence[float]) -> BusReading:
+        """``write_goals`` then ``read`` (:meth:`bridge.servo.bus.DxlBus.cycle` sends both in one write)."""
+        self.write_goals(angles)
+        return self.read()
+
     def hold(self) -> None:
         self._move()
         self.goals = list(self.positions)

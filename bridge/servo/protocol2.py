@@ -376,6 +376,7 @@ class FastSyncRead:
             raise ValueError(f"fields {fields!r} are {one.size} bytes, not {length}")
         self._nfields = len(one.unpack(bytes(length)))
         self._stride = self._nfields + 3  # error, ID, fields..., CRC
+        self._field_slices = tuple(slice(3 + k, None, self._stride) for k in range(self._nfields))
         self._layout = struct.Struct("<8s" + ("BB" + fields + "H") * len(self.ids))
         params = struct.pack("<HH", address, length) + bytes(self.ids)
         self.request = encode_instruction(BROADCAST_ID, Instruction.FAST_SYNC_READ, params)
@@ -407,7 +408,7 @@ class FastSyncRead:
             crc = ((crc << 8) & 0xFF00) ^ _CRC_TABLE[(crc >> 8) ^ packet[n - 3]]
         if crc != flat[-1]:
             raise PacketError("fast sync read reply: CRC does not match")
-        return flat[1::st], tuple(flat[3 + k :: st] for k in range(self._nfields))
+        return flat[1::st], tuple([flat[k] for k in self._field_slices])
 
 
 class SyncRead:
