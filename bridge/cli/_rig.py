@@ -37,6 +37,7 @@ __all__ = [
     "open_hid",
     "positive_float",
     "start_daemon",
+    "tick_tolerance",
 ]
 
 
@@ -91,6 +92,14 @@ def check_input_device(cfg: Config) -> None:
         parse_selector(cfg.input.device)
     except InputError as exc:
         raise InputError(f"{cfg.source}: input.device: {exc}") from None
+
+
+def tick_tolerance(cfg: Config) -> tuple[float, float, float]:
+    """One servo tick of each joint (rad), in (pan, tilt, roll) order: how close "arrived" is."""
+    from bridge.servo.units import MODEL_UNITS
+
+    tick = {j.axis: MODEL_UNITS[j.model].rad_per_tick for j in cfg.joints}
+    return (tick.get("pan", 0.0), tick.get("tilt", 0.0), tick.get("roll", float("inf")))
 
 
 def make_bus(cfg: Config, clock: Clock) -> ServoBus:

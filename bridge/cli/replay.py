@@ -210,36 +210,24 @@ def _live(args: argparse.Namespace) -> int:
     plot_path = None if args.plot is None else check_output_path(args.plot, "--plot")
     tel_path = None if args.telemetry is None else check_output_path(args.telemetry, "--telemetry")
 
-    from bridge.cli._rig import handle_signals, load_rig_config, make_bus, start_daemon
+    from bridge.cli._rig import handle_signals, load_rig_config, make_bus, start_daemon, tick_tolerance
     from bridge.clock import SystemClock
-    from bridge.control.kinematics import project
     from bridge.control.params import params_from_config
     from bridge.daemon.inputs import ThreadedInput
     from bridge.daemon.loop import Daemon, TickInfo
-    from bridge.daemon.replay import ReplayRun
+    from bridge.daemon.replay import ReplayRun, check_tour
     from bridge.daemon.telemetry import CSV_HEADER, csv_row
     from bridge.keyframes import load_keyframes
-    from bridge.servo.units import MODEL_UNITS
     from bridge.tour import Tour
 
     cfg = load_rig_config(args)
     keyframes = load_keyframes(args.file)
     params = params_from_config(cfg)
-    previous = params.home
-    for i, (t, q) in enumerate(zip(keyframes.times, keyframes.quats, strict=True)):
-        joints, clamped = project(q, params.limits, previous)
-        if clamped:
-            pan, tilt = math.degrees(joints[0]), math.degrees(joints[1])
-            raise InputError(
-                f"{args.file}: keyframe {i + 1} (t={t:g}) points outside the joint limits "
-                f"(nearest reachable: pan {pan:.2f}, tilt {tilt:.2f} deg)"
-            )
-        previous = joints
+    check_tour(keyframes, params, args.file)
     tour = Tour(keyframes, args.interp)
     _warn_outside_limits(tour, params, args.file)
     approach = math.radians(args.approach_speed if args.approach_speed else cfg.motion.approach_speed_deg_s)
-    tick = {j.axis: MODEL_UNITS[j.model].rad_per_tick for j in cfg.joints}
-    tolerance = (tick.get("pan", 0.0), tick.get("tilt", 0.0), tick.get("roll", math.inf))
+    tolerance = tick_tolerance(cfg)
     replay = ReplayRun(
         tour,
         params,

@@ -34,6 +34,7 @@ from ._rig import (
     open_hid,
     positive_float,
     start_daemon,
+    tick_tolerance,
     write_summary,
 )
 
@@ -132,6 +133,7 @@ def run_daemon(
     from bridge.clock import InterruptibleClock, SystemClock
     from bridge.daemon.inputs import ThreadedInput
     from bridge.daemon.loop import Daemon, Reload
+    from bridge.daemon.replay import enable_replay
     from bridge.daemon.sdnotify import notifier_from_env
     from bridge.daemon.telemetry import CSV_HEADER, csv_row, joints_deg
     from bridge.frontend.control_socket import ControlSocketError, ControlSocketServer
@@ -145,6 +147,7 @@ def run_daemon(
         driver = ThreadedInput(source, stop_event=stop_reader)
         daemon = Daemon(cfg, bus, driver, clock, notifier=notifier_from_env())
         start_daemon(daemon)
+        enable_replay(daemon, tick_tolerance(cfg))
         if source is not None:
             open_hid(source)
         server = None

@@ -173,7 +173,7 @@ class Daemon:
         self._last_written: tuple[float, ...] | None = None
         self._watchdog_next = 0.0
         self._input_state = "ok"
-        self._pending_events: list[Event] = []
+        self.pending: list[Event] = []  # events an op handler asks the loop to step with its request
         self._since_tick: list[Event] = []
         self.lease = Lease(ttl=config.policy.lease_ttl_s)
         self._ready = False
@@ -317,14 +317,14 @@ class Daemon:
                     reply = {"ok": True, "stats": self.stats.summary(self.clock.monotonic())}
                 elif parsed.name == "clear_faults":
                     reply = {"ok": True}
-                    self._pending_events.append(ClearHold())
+                    self.pending.append(ClearHold())
                 else:
                     reply = {"ok": False, "error": f"{parsed.name}: not available in this daemon"}
             except MessageError as exc:
                 self.stats.bad_messages += 1
                 reply = {"ok": False, "error": str(exc)}
             req.answer(reply)
-            events, self._pending_events = self._pending_events, []
+            events, self.pending = self.pending, []
             return events
         req.answer({"ok": True})
         return parsed

@@ -10,16 +10,26 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import math
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 from bridge.control.events import Event, Goto
+from bridge.control.kinematics import project
 from bridge.control.params import Params
 from bridge.control.step import State
+from bridge.errors import InputError
+from bridge.keyframes import Keyframes, load_keyframes
 from bridge.tour import Tour
+
+if TYPE_CHECKING:
+    from bridge.daemon.inbox import Request
+    from bridge.daemon.loop import Daemon
+    from bridge.daemon.messages import Op
 
 log = logging.getLogger(__name__)
 
-__all__ = ["ReplayRun"]
+__all__ = ["ReplayRun", "check_tour", "enable_replay"]
 
 
 class ReplayRun:
@@ -115,3 +125,68 @@ class ReplayRun:
         if p is None:
             return False
         return all(abs(a - b) <= tol for a, b, tol in zip(p, state.command, self.tolerance, strict=False))
+
+
+def check_tour(keyframes: Keyframes, params: Params, source: str) -> None:
+    """Refuse a tour with a keyframe the gimbal cannot reach (``InputError`` naming the keyframe)."""
+    previous = params.home
+    for i, (t, q) in enumerate(zip(keyframes.times, keyframes.quats, strict=True)):
+        joints, clamped = project(q, params.limits, previous)
+        if clamped:
+            pan, tilt = math.degrees(joints[0]), math.degrees(joints[1])
+            raise InputError(
+                f"{source}: keyframe {i + 1} (t={t:g}) points outside the joint limits "
+                f"(nearest reachable: pan {pan:.2f}, tilt {tilt:.2f} deg)"
+            )
+        previous = joints
+
+
+def enable_replay(daemon: Daemon, tolerance: Sequence[float]) -> None:
+    """Offer ``replay`` and ``replay_stop`` on the daemon's control paths: a tour becomes the loop's
+    target source until it ends or is stopped (the gimbal then holds where it is)."""
+    from bridge.daemon.messages import MessageError
+
+    def start(op: Op, req: Request) -> dict[str, object]:
+        path = str(op.args["file"])
+        try:
+            keyframes = load_keyframes(path)
+            check_tour(keyframes, daemon.params, path)
+        except InputError as exc:
+            raise MessageError(f"replay: {exc}") from None
+        cfg = daemon.config
+        run = ReplayRun(
+            Tour(keyframes, op.args["interp"]),
+            daemon.params,
+            speed=float(op.args["speed"]),
+            loops=int(op.args["loop"]),
+            approach_speed=math.radians(cfg.motion.approach_speed_deg_s),
+            arrival_timeout=cfg.motion.arrival_timeout_s,
+            tolerance=tolerance,
+            name=path,
+        )
+
+        def source(now: float, state: State) -> tuple[list[Event], Params | None]:
+            events, params = run(now, state)
+            if run.done:
+                daemon.target_source = None
+                log.info("replay of %s done (%s)", path, "arrived" if run.arrived else "arrival timed out")
+            return events, params
+
+        daemon.target_source = source
+        log.info(
+            "replay of %s: %d keyframes, %g s", path, len(keyframes), keyframes.times[-1] - keyframes.times[0]
+        )
+        return {
+            "ok": True,
+            "keyframes": len(keyframes),
+            "duration_s": keyframes.times[-1] - keyframes.times[0],
+        }
+
+    def stop(op: Op, req: Request) -> dict[str, object]:
+        was = daemon.target_source is not None
+        daemon.target_source = None
+        daemon.pending.append(Goto(*daemon.state.command))
+        return {"ok": True, "stopped": was}
+
+    daemon.op_handlers["replay"] = start
+    daemon.op_handlers["replay_stop"] = stop

@@ -198,3 +198,26 @@ def test_bridge_ctl_without_a_daemon(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert capsys.readouterr().err == (
         f"bridge: error: {tmp_path / 'none.sock'}: no control socket (is `bridge run` running?)\n"
     )
+
+
+def test_replay_over_the_socket_plays_and_stops(live: Live, tmp_path: Path) -> None:
+    from bridge.cli._rig import tick_tolerance
+    from bridge.daemon.replay import enable_replay
+
+    enable_replay(live.daemon, tick_tolerance(live.daemon.config))
+    tour = tmp_path / "t.csv"
+    tour.write_text("t,pan_deg,tilt_deg\n0,5,0\n0.3,12,4\n")
+    with live.ctl() as c:
+        assert c.request({"cmd": "replay", "file": str(tour)}) == {"ok": True, "keyframes": 2, "duration_s": 0.3}
+        for rec in c.watch():
+            if rec["present"]["pan_deg"] == pytest.approx(12.0, abs=0.1) and live.daemon.target_source is None:
+                break
+    assert live.bus.goals == pytest.approx([math.radians(12.0), math.radians(4.0)])
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t,pan_deg,tilt_deg\n0,175,0\n")
+    with live.ctl() as c:
+        reply = c.request({"cmd": "replay", "file": str(bad)})
+        assert reply["ok"] is False
+        assert reply["error"].startswith(f"replay: {bad}: keyframe 1 (t=0) points outside the joint limits")
+        assert c.request({"cmd": "replay", "file": str(tmp_path / "none.csv")})["error"].startswith("replay: ")
+        assert c.request({"cmd": "replay_stop"}) == {"ok": True, "stopped": False}
