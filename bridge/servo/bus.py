@@ -285,16 +285,18 @@ class DxlBus:
         return self._reading(now, present, restarted)
 
     def hold(self) -> None:
-        """Every goal becomes the present position (the last one read, if this read fails)."""
+        """Every goal becomes the present position (the last one read, if this read fails), clamped
+        into the joint limits: a servo moved by hand beyond them is not sent a goal out there."""
         link = self._link
         if link is None:
             return
         try:
             present = self._read_present(self._clock.monotonic())
-            ticks = present[0] if present is not None else self._last_ticks
-            if ticks is None:
+            last = present[0] if present is not None else self._last_ticks
+            if last is None:
                 return
-            self._goal_ticks = list(ticks)
+            ticks = self._units.clamp(last)
+            self._goal_ticks = ticks
             if self._sync_write is not None:
                 link.port.send(self._sync_write.encode(ticks))
             else:

@@ -218,8 +218,15 @@ class RigUnits:
             ticks.append(tlo if t < tlo else thi if t > thi else t)
         return ticks, clamped
 
+    def clamp(self, ticks: Sequence[int]) -> list[int]:
+        """Ticks clamped into each joint's tick range (a present position outside the limits, as a goal)."""
+        return [
+            tlo if t < tlo else thi if t > thi else t
+            for t, (_, _, tlo, thi, _, _) in zip(ticks, self._limits, strict=True)
+        ]
+
     def angles(self, ticks: Sequence[int]) -> tuple[float, ...]:
-        return tuple([(t - z) * k for t, z, k in zip(ticks, self._zero, self._per_tick)])  # noqa: B905
+        return tuple([(t - z) * k for t, z, k in zip(ticks, self._zero, self._per_tick)])  # noqa: B905 (as rates)
 
     def rates(self, raw: Sequence[int]) -> tuple[float, ...]:
         return tuple([v * k for v, k in zip(raw, self._rad_s)])  # noqa: B905 (lengths checked by callers)
