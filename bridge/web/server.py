@@ -267,9 +267,9 @@ class WebConsole:
         app.router.add_get("/", self._index)
         app.router.add_get("/static/{name}", self._static)
         app.router.add_get("/ws", self._websocket)
-        runner = web.AppRunner(app, access_log=None, handle_signals=False)
+        runner = web.AppRunner(app, access_log=None, handle_signals=False, shutdown_timeout=1.0)
         await runner.setup()
-        await web.SockSite(runner, self._sock, shutdown_timeout=1.0).start()
+        await web.SockSite(runner, self._sock).start()
         self._runner = runner
         self._ticker = asyncio.get_running_loop().create_task(self._telemetry())
 
