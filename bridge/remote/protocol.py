@@ -89,8 +89,21 @@ def has_wildcard(key: str) -> bool:
 
 
 def encode_json(obj: Any) -> bytes:
-    """Compact JSON; NaN and infinities are refused (they are not JSON)."""
-    return json.dumps(obj, separators=(",", ":"), allow_nan=False).encode()
+    """Compact, strict JSON: a NaN or an infinity (an empty run's latency percentile) becomes ``null``."""
+    try:
+        return json.dumps(obj, separators=(",", ":"), allow_nan=False).encode()
+    except ValueError:
+        return json.dumps(_finite(obj), separators=(",", ":"), allow_nan=False).encode()
+
+
+def _finite(obj: Any) -> Any:
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    return obj
 
 
 def decode_json(payload: bytes) -> Any:
