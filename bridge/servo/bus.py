@@ -14,8 +14,8 @@ up: one group read of Torque Enable .. Bus Watchdog (64..98) per servo, which sh
   ``policy.hardware_error``: ``hold`` reports it (the loop holds the other joints); ``reboot`` reboots the
   servo at most once per ``policy.reboot_min_interval_s``, reapplies its settings and switches torque on at
   its present position (the reading says ``restarted``);
-- a tripped Bus Watchdog (98 reads -1): cleared, goals restarted from the present positions, watchdog
-  back on (``restarted``);
+- a tripped Bus Watchdog (98 reads -1): that servo's setup reruns (watchdog cleared, the profile it
+  zeroed restored, goal = present position), watchdog back on (``restarted``);
 - torque off without an error and without :meth:`~DxlBus.torque_off` (the servo lost power, or someone
   rebooted it): its setup reruns (``restarted``).
 
@@ -654,10 +654,8 @@ class DxlBus:
                 self.config.port,
                 ", ".join(str(self._ids[k]) for k in tripped),
             )
-            for k in tripped:
-                j = self._joints[k]
-                link.write_item(j.servo_id, j.table.item("Bus Watchdog"), 0)
-                self._hold_here(link, j)
+            for k in tripped:  # setup again: clears the watchdog, restores the profile it zeroed
+                self._reconfigure(link, self._joints[k])
             restarted = True
         if restarted and self.config.watchdog_ms:
             self._watchdog_on(link, self._ids)
@@ -687,19 +685,6 @@ class DxlBus:
             restarted = True
         self._faulted_view = frozenset(self._faulted)
         return restarted
-
-    def _hold_here(self, link: DxlLink, j: Joint) -> None:
-        """Goal = present position, torque on (a servo whose goal may be stale)."""
-        t = j.table
-        try:
-            present = link.read_item(j.servo_id, t.item("Present Position"))
-            link.write_item(j.servo_id, t.item("Goal Position"), j.units.clamp_tick(present))
-            link.write_item(j.servo_id, t.item("Torque Enable"), 1)
-        except TransactionError as exc:
-            log.error("%s: restart from the present position failed: %s", j.label, exc)
-            return
-        if self._goal_ticks is not None:
-            self._goal_ticks[j.index] = present
 
     def _reconfigure(self, link: DxlLink, j: Joint) -> None:
         try:

@@ -181,16 +181,20 @@ def test_hardware_error_with_policy_reboot_is_rate_limited(start_sim: SimFactory
 def test_tripped_bus_watchdog_is_cleared_and_goals_restart(start_sim: SimFactory) -> None:
     sim = start_sim()
     clock = FakeClock()
-    bus = open_bus(sim, clock, watchdog_ms=100)
+    cfg = rig(sim.path, watchdog_ms=100)
+    pan = dataclasses.replace(cfg.joints[0], profile_velocity_deg_s=137.4)  # 100 units of 0.229 rpm
+    bus = DxlBus.from_config(dataclasses.replace(cfg, joints=[pan, cfg.joints[1]]), clock)
+    bus.open()
     time.sleep(0.3)  # the host falls silent for longer than the 100 ms watchdog (real time passes)
     with Probe(sim) as p:
-        assert p.get(1, "Bus Watchdog", "XL430-W250") == -1
+        assert (p.get(1, "Bus Watchdog"), p.get(1, "Profile Velocity")) == (-1, 0)  # tripped: profile zeroed
     clock.advance(POLL)
     r = bus.read()
     assert (r.restarted, bus.stats.watchdog_trips) == (True, 1)
     assert r.positions == (0.0, 0.0)
     with Probe(sim) as p:
         assert [p.get(i, "Bus Watchdog") for i in (1, 2)] == [5, 5]
+        assert (p.get(1, "Profile Velocity"), p.get(1, "Torque Enable")) == (100, 1)
     bus.close()
 
 
