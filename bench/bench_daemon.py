@@ -54,8 +54,8 @@ from bridge.hid.select import parse_selector
 from bridge.hid.source import HidrawSource
 from bridge.servo.bus import DxlBus
 from bridge.servo.interface import BusReading, BusStats
-from bridge.servo.units import RigUnits
 from bridge.servo.rig_setup import make_joints
+from bridge.servo.units import RigUnits
 
 FSIM = str(Path(sys.executable).with_name("firmware-sim"))
 SLIMBLADE = bytes.fromhex(
@@ -116,6 +116,10 @@ class StockSdkBus:
         ticks = [r - (1 << 32) if r & 0x80000000 else r for r in raw]
         self._stats.reads += 1
         return BusReading(now, self.units.angles(ticks))
+
+    def cycle(self, angles: Sequence[float]) -> BusReading:
+        self.write_goals(angles)
+        return self.read()
 
     def hold(self) -> None:
         """Goals stay where they are (the benchmark ends at rest)."""
@@ -254,7 +258,10 @@ def main() -> int:
         f"{'off' if args.no_wire_timing else 'on'}, RDT 0, trackball reports at {args.report_hz:g} Hz, "
         f"{args.rounds} rounds x {args.seconds:g} s, A = our bus, B = stock SDK port handler"
     )
-    head = f"{'round':>5} {'bus':>3} {'ticks/s':>8} {'CPU %':>6} {'lat p50':>8} {'p99':>6} {'max':>6} {'dev->wire p50':>14} {'p99':>6} {'jit p99':>8} (ms)"
+    head = (
+        f"{'round':>5} {'bus':>3} {'ticks/s':>8} {'CPU %':>6} {'lat p50':>8} {'p99':>6} {'max':>6} "
+        f"{'dev->wire p50':>14} {'p99':>6} {'jit p99':>8} (ms)"
+    )
     print(head)
     results: dict[str, list[dict[str, float]]] = {"A": [], "B": []}
     try:
@@ -264,9 +271,9 @@ def main() -> int:
                 res = one_round(kind, cfg, args.seconds, args.report_hz)
                 results[kind].append(res)
                 print(
-                    f"{r + 1:>5} {kind:>3} {res['rate']:8.1f} {100 * res['cpu']:6.2f} {res['lat_p50']:8.3f} "
-                    f"{res['lat_p99']:6.3f} {res['lat_max']:6.2f} {res['e2e_p50']:14.3f} {res['e2e_p99']:6.3f} "
-                    f"{res['jit_p99']:8.3f}"
+                    f"{r + 1:>5} {kind:>3} {res['rate']:8.1f} {100 * res['cpu']:6.2f} "
+                    f"{res['lat_p50']:8.3f} {res['lat_p99']:6.3f} {res['lat_max']:6.2f} "
+                    f"{res['e2e_p50']:14.3f} {res['e2e_p99']:6.3f} {res['jit_p99']:8.3f}"
                 )
     finally:
         sim.terminate()

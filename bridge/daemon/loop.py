@@ -174,6 +174,7 @@ class Daemon:
         self._watchdog_next = 0.0
         self._input_state = "ok"
         self.pending: list[Event] = []  # events an op handler asks the loop to step with its request
+        self._unstepped: BusReading | None = None  # the last reading, until a step has taken it
         self._since_tick: list[Event] = []
         self.lease = Lease(ttl=config.policy.lease_ttl_s)
         self._ready = False
@@ -193,7 +194,7 @@ class Daemon:
         """Connect the bus and run setup (raises the bus's errors); target and command = present."""
         reading = self.bus.open()
         now = self.clock.monotonic()
-        self._apply(now, [Present(reading.positions, True, reading.faulted)], reading, tick=False)
+        self._apply(now, [], dataclasses.replace(reading, restarted=True), tick=False)
         return reading
 
     # -- the loop -------------------------------------------------------------------------------------
@@ -349,31 +350,43 @@ class Daemon:
         log.info("reloaded %s", cfg.source)
 
     def _tick(self, now: float, events: list[Event]) -> None:
-        reading = self.bus.read()
+        self._apply(now, events, tick=True)
+
+    def _take_reading(self, reading: BusReading) -> None:
+        """Keep a reading for the next step (it is stepped before anything else there)."""
         self.last_reading = reading
-        if reading.faults:
-            for f in reading.faults:
-                log.error(
-                    "joint %s (ID %d): hardware error %s (status 0x%02x)%s",
-                    self.config.joints[f.joint].name,
-                    f.servo_id,
-                    ", ".join(f.names) or "?",
-                    f.bits,
-                    "; torque is off" if f.torque_off else "",
-                )
-        events.append(Present(reading.positions, reading.restarted, reading.faulted))
-        self._apply(now, events, reading, tick=True)
+        for f in reading.faults:
+            log.error(
+                "joint %s (ID %d): hardware error %s (status 0x%02x)%s",
+                self.config.joints[f.joint].name,
+                f.servo_id,
+                ", ".join(f.names) or "?",
+                f.bits,
+                "; torque is off" if f.torque_off else "",
+            )
+        if self._unstepped is not None and self._unstepped.restarted and not reading.restarted:
+            # a restart not stepped yet must not be lost behind a newer, ordinary reading
+            reading = dataclasses.replace(reading, restarted=True)
+        self._unstepped = reading
 
     def _apply(
         self,
         now: float,
         events: list[Event],
-        reading: BusReading | None,
+        reading: BusReading | None = None,
         *,
         tick: bool,
         t_input: float | None = None,
     ) -> None:
+        """Step ``events`` (after the reading the last bus transaction brought) and write the goals; at a
+        tick the goals go out with the read of the next reading in one bus transaction (``cycle``)."""
         params = self.params
+        if reading is not None:
+            self._take_reading(reading)
+        got = self._unstepped
+        if got is not None:
+            self._unstepped = None
+            events = [Present(got.positions, got.restarted, got.faulted), *events]
         if self.target_source is not None and tick:
             extra, override = self.target_source(now, self.state)
             events = [*events, *extra]
@@ -384,30 +397,35 @@ class Daemon:
         self.command = cmd
         self.stats.steps += 1
         goals = cmd.goals
-        if goals is not None and (tick or cmd.target_changed or reading is not None):
+        if goals is not None and (tick or cmd.target_changed or got is not None):
             for i, g in enumerate(goals):
                 if not self._lo[i] - 1e-9 <= g <= self._hi[i] + 1e-9:
                     self.stats.limit_violations += 1
-            if self.bus.write_goals(goals):
+        if tick:
+            new = self.bus.cycle(goals) if goals is not None else self.bus.read()
+            if goals is not None:
                 self.stats.writes += 1
                 self._last_written = goals
-                if t_input is not None and cmd.target_changed:
-                    self.stats.latency.append(self.clock.monotonic() - t_input)
+                if new.positions is not None and state.started and not state.faulted:
+                    err = max(abs(g - p) for g, p in zip(goals, new.positions, strict=True))
+                    self.stats.worst_tracking = max(self.stats.worst_tracking, err)
+            self._take_reading(new)
+        elif goals is not None and (cmd.target_changed or got is not None) and self.bus.write_goals(goals):
+            self.stats.writes += 1
+            self._last_written = goals
+            if t_input is not None and cmd.target_changed:
+                self.stats.latency.append(self.clock.monotonic() - t_input)
         if not tick:
             self._since_tick.extend(events)
-        if tick:
-            self.stats.ticks += 1
-            if reading is not None and reading.positions is not None and goals is not None:
-                err = max(abs(g - p) for g, p in zip(goals, reading.positions, strict=True))
-                if state.started and not state.faulted:
-                    self.stats.worst_tracking = max(self.stats.worst_tracking, err)
-            self._seq += 1
-            info = TickInfo(now, state, cmd, reading, (*self._since_tick, *events))
-            self._since_tick.clear()
-            for obs in self.tick_observers:
-                obs(info)
-            if self._seq % self.telemetry_every == 0:
-                self.hub.publish(self.record(now))
+            return
+        self.stats.ticks += 1
+        self._seq += 1
+        info = TickInfo(now, state, cmd, self.last_reading, (*self._since_tick, *events))
+        self._since_tick.clear()
+        for obs in self.tick_observers:
+            obs(info)
+        if self._seq % self.telemetry_every == 0:
+            self.hub.publish(self.record(now))
 
     # -- telemetry ------------------------------------------------------------------------------------
     def status(self) -> dict[str, Any]:

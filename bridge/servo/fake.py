@@ -47,6 +47,7 @@ class FakeServoBus:
         self._fail_reads = 0
         self._t = clock.monotonic()
         self.closed = False
+        self._port_back = False
         self._velocity = [0.0] * len(self.joints)
 
     # -- scripting ----------------------------------------------------------------------------------
@@ -56,15 +57,14 @@ class FakeServoBus:
         self._connected = False
 
     def reconnect(self, positions: Sequence[float] | None = None) -> None:
-        """The port is back (setup reruns); ``positions``: where the servos are now (moved by hand)."""
+        """The port is back; ``positions``: where the servos are now (moved by hand meanwhile). As on the
+        real bus, the connection and its setup happen inside the next ``read``/``cycle`` (whose reading
+        says ``restarted``); until then writes are still dropped."""
         self._move()
         if positions is not None:
             self.positions = list(positions)
-        self.goals = list(self.positions)
-        self._connected = True
-        self._restart_pending = True
-        self._stats.reconnects += 1
-        self._stats.setups += 1
+        self.goals = list(self.positions)  # the servos hold where they were left
+        self._port_back = True
 
     def fault(self, joint: int, names: tuple[str, ...] = ("overload",)) -> None:
         """A hardware error on ``joint``: its torque goes off and the next read reports it."""
@@ -131,6 +131,13 @@ class FakeServoBus:
     def read(self) -> BusReading:
         now = self.clock.monotonic()
         self._move()
+        if self._port_back and not self._connected:  # reconnect and rerun setup: goal = present
+            self._port_back = False
+            self.goals = list(self.positions)
+            self._connected = True
+            self._restart_pending = True
+            self._stats.reconnects += 1
+            self._stats.setups += 1
         if not self._connected:
             self._stats.read_failures += 1
             return BusReading(now, None, None, False, False, (), frozenset(self._faulted))
