@@ -69,12 +69,16 @@ ASSETS = {
     "console.css": "text/css; charset=utf-8",
     "favicon.svg": "image/svg+xml",
 }
-HEARTBEAT_S = 1.0  # WebSocket ping interval; no pong within half of it closes the connection
+HEARTBEAT_S = 2.0  # WebSocket ping interval; no pong within half of it closes the connection
 HELLO_TIMEOUT_S = 5.0
 BAD_TOKEN_DELAY_S = 0.5
 MAX_MESSAGE = 64 * 1024
 MAX_IN_FLIGHT = 64  # messages of one page the loop has not answered yet; more are refused
 MAX_QUEUED = 512  # replies waiting for a page that does not read; more close the connection
+#: Control messages a page may not send, and why.
+REFUSED = {
+    "replay": "replay reads a file on the daemon's machine; start it there (bridge ctl replay FILE)",
+}
 CLOSE_AUTH = 4401
 CLOSE_HELLO = 4400
 CSP = (
@@ -426,6 +430,12 @@ class WebConsole:
             if ident is not None:
                 reply["id"] = ident
             self._queue(page, reply)
+            return
+        if isinstance(cmd, str) and cmd in REFUSED:
+            self._queue(
+                page,
+                {"type": "reply", "cmd": cmd, "id": ident, "ok": False, "error": f"{cmd}: {REFUSED[cmd]}"},
+            )
             return
         if page.in_flight >= MAX_IN_FLIGHT:
             self.stats.too_many_in_flight += 1

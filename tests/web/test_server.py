@@ -244,6 +244,8 @@ def test_control_messages_go_through_the_loop(daemon: Daemon) -> None:
             await p.ws.send_str("{not json")
             assert "not JSON" in (await p.next("reply"))["error"]
             assert "telemetry anyway" in (await p.request({"cmd": "watch"}))["error"]
+            replay = await p.request({"cmd": "replay", "file": "/etc/passwd"})
+            assert replay["ok"] is False and "reads a file on the daemon's machine" in replay["error"]
             t0 = time.monotonic()
             await p.send({"cmd": "ping", "id": "p"})
             pong = await p.next("pong", id="p")

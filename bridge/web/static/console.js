@@ -17,6 +17,8 @@
   const NUDGE = 0.02; // ball units per arrow key (about 2.3 degrees with the arcball); Shift: x5
   const PLOT_S = 30;
   const PING_EVERY_MS = 2000;
+  const MOVE_MS = 4; // at most one ball move per 4 ms (250 a second); the newest position wins
+  const RAW = "onpointerrawupdate" in window;
   const C = {
     target: "#e8912d", goal: "#3b82f6", present: "#16a34a", pan: "#2563eb", tilt: "#9333ea",
     grid: "#d8dde3", ink: "#1f2933", muted: "#6b7280", limit: "#86efac", bad: "#dc2626",
@@ -326,7 +328,7 @@
   function sendBall(phase, p, ev) {
     const msg = p ? { cmd: "ball", phase, px: p.px, py: p.py, width: p.width, height: p.height } : { cmd: "ball", phase };
     if (!send(msg)) return;
-    ballLog.push({ ...msg, t: ev ? ev.timeStamp : performance.now(), sent: performance.now() });
+    ballLog.push({ ...msg, event: ev ? ev.type : null, t: ev ? ev.timeStamp : performance.now(), sent: performance.now() });
     if (ballLog.length > 2000) ballLog.splice(0, 1000);
   }
 
@@ -339,23 +341,28 @@
       ball.focus({ preventScroll: true });
       ball.setPointerCapture(ev.pointerId);
       const p = ballPoint(ev);
-      st.drag = { pointerId: ev.pointerId, last: p, start: p, lastSent: performance.now() };
+      st.drag = { pointerId: ev.pointerId, last: p, start: p, lastSent: performance.now(), lastEvent: null, timer: null };
       ball.classList.add("dragging");
       sendBall("down", p, ev);
       st.keepaliveTimer = setInterval(keepalive, st.keepaliveMs);
       st.ballDirty = true;
     });
-    ball.addEventListener("pointermove", (ev) => {
+    // pointerrawupdate (secure contexts: localhost, https) comes as the input arrives; pointermove waits
+    // for the next frame. Moves closer together than MOVE_MS are merged into the newest one.
+    ball.addEventListener(RAW ? "pointerrawupdate" : "pointermove", (ev) => {
       const d = st.drag;
       if (!d || ev.pointerId !== d.pointerId) return;
       d.last = ballPoint(ev);
-      d.lastSent = performance.now();
-      sendBall("move", d.last, ev);
+      d.lastEvent = ev;
       st.ballDirty = true;
+      const wait = d.lastSent + MOVE_MS - performance.now();
+      if (wait <= 0) sendMove(d);
+      else if (!d.timer) d.timer = setTimeout(() => { d.timer = null; if (st.drag === d) sendMove(d); }, wait);
     });
     const end = (ev) => {
       const d = st.drag;
       if (!d || (ev && ev.pointerId !== undefined && ev.pointerId !== d.pointerId)) return;
+      if (d.timer) sendMove(d); // the newest position first
       sendBall("up", null, ev);
       dropDrag();
     };
@@ -381,6 +388,12 @@
     });
   }
 
+  function sendMove(d) {
+    d.lastSent = performance.now();
+    sendBall("move", d.last, d.lastEvent);
+    d.lastEvent = null;
+  }
+
   /** A held pointer that does not move still steers: resend its position before the drag's idle end. */
   function keepalive() {
     const d = st.drag;
@@ -392,6 +405,7 @@
   }
 
   function dropDrag() {
+    if (st.drag && st.drag.timer) clearTimeout(st.drag.timer);
     st.drag = null;
     clearInterval(st.keepaliveTimer);
     st.keepaliveTimer = null;
