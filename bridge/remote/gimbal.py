@@ -144,6 +144,16 @@ class GimbalService:
         self._queries.put(None)
         for th in self._threads:
             th.join(timeout=1.0)
+        with self._lock:
+            for name, tr in sorted(self.trackers.items()):
+                st = tr.stats
+                log.info(
+                    "remote: operator %s: %d messages, %d applied, %d stale (duplicate or late), "
+                    "%d gaps (%d missing), %d timeouts",
+                    name, st.received, st.applied, st.stale, st.gaps, st.missed, st.timeouts,
+                )  # fmt: skip
+        if self.bad_messages:
+            log.info("remote: %d bad input messages refused", self.bad_messages)
 
     # -- input ------------------------------------------------------------------------------------------
     def _on_input(self, sample: Any) -> None:
