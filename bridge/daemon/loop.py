@@ -344,9 +344,12 @@ class Daemon:
             )
         new = params_from_config(cfg)
         presets = {**new.presets, **{k: v for k, v in self.state.presets.items() if k not in new.presets}}
+        mode = self.state.mode
+        if cfg.mapping.mode != self.config.mapping.mode:
+            mode = cfg.mapping.mode  # the file changed its mapping: take it (a button switch stays otherwise)
         self.params = new
         self.config = cfg
-        self.state = dataclasses.replace(self.state, presets=presets)
+        self.state = dataclasses.replace(self.state, presets=presets, mode=mode)
         log.info("reloaded %s", cfg.source)
 
     def _tick(self, now: float, events: list[Event]) -> None:

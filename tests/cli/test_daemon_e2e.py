@@ -218,3 +218,52 @@ def test_a_missing_port_is_exit_1_in_one_line(tmp_path: Path) -> None:
     lines = proc.stderr.strip().splitlines()
     assert lines[-1].startswith("bridge: error: ") and str(tmp_path / "nope") in lines[-1]
     assert not [ln for ln in lines if ln.startswith("Traceback")]
+
+
+def test_print_config_is_the_merged_config_as_toml(tmp_path: Path) -> None:
+    from bridge.config import parse_config
+
+    rig = tmp_path / "rig.toml"
+    rig.write_text('[mapping]\nmode = "rate"\n[motion]\nmax_speed_deg_s = 90.0\n')
+    proc = subprocess.run([*BRIDGE, "run", "--config", str(rig), "--port", "/dev/ttyUSB7", "--print-config"],
+                          capture_output=True, text=True, check=True)  # fmt: skip
+    cfg = parse_config(proc.stdout, "printed")
+    assert (cfg.mapping.mode, cfg.motion.max_speed_deg_s, cfg.bus.port) == ("rate", 90.0, "/dev/ttyUSB7")
+    assert cfg.joints == Config().joints
+
+
+def test_sighup_takes_the_safe_parameters_without_stopping(tmp_path: Path, sim: Sim) -> None:
+    from bridge.frontend.ctl_client import CtlClient
+
+    config = rig_config(tmp_path, sim)
+    sock = tmp_path / "c.sock"
+    proc = subprocess.Popen([*BRIDGE, "run", "--config", str(config), "--hid", "path:/dev/none", "--socket",
+                             str(sock)], stderr=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        deadline = time.monotonic() + 20
+        while not sock.exists():
+            assert proc.poll() is None and time.monotonic() < deadline
+            time.sleep(0.02)
+        with CtlClient(sock) as c:
+            assert c.request({"cmd": "state"})["state"]["mode"] == "arcball"
+        text = config.read_text().replace('mode = "arcball"', 'mode = "rate"')
+        config.write_text(text.replace('port = "', 'port = "/moved'))  # a bus change: needs a restart
+        proc.send_signal(signal.SIGHUP)
+        deadline = time.monotonic() + 5
+        while True:
+            with CtlClient(sock) as c:
+                state = c.request({"cmd": "state"})["state"]
+            if state["mode"] == "rate" or time.monotonic() > deadline:
+                break
+            time.sleep(0.05)
+        assert state["mode"] == "rate" and state["bus"] == "ok"
+        config.write_text("[mapping\n")  # broken: logged, the running config kept
+        proc.send_signal(signal.SIGHUP)
+        time.sleep(0.3)
+        assert proc.poll() is None
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(10) == 0
+    err = proc.stderr.read() if proc.stderr else ""
+    assert "reload: [bus] and [[joints]] changes need a restart" in err
+    assert "SIGHUP: keeping the running config" in err
