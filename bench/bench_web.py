@@ -123,6 +123,28 @@ class Feeder:
             self._thread.join()
 
 
+def guard_sync_read() -> list[int]:
+    """Drop Sync Read statuses whose data length is not the group's (a late reply to an earlier read).
+
+    A workaround for this benchmark only: the bus's error poll (``DxlBus._poll_block``, plain Sync Read
+    path) indexes ``status.params`` without checking its length, so on a loaded machine a late 8-byte
+    reply to the previous read ends the loop with an IndexError. Returns the counter of dropped ones.
+    """
+    from bridge.servo.link import DxlLink
+
+    dropped = [0]
+    real = DxlLink.sync_read
+
+    def sync_read(self: DxlLink, group: Any, timeout_s: float) -> dict[int, Any]:
+        got = real(self, group, timeout_s)
+        ok = {i: st for i, st in got.items() if len(st.params) == group.length}
+        dropped[0] += len(got) - len(ok)
+        return ok
+
+    DxlLink.sync_read = sync_read  # type: ignore[method-assign]  # see the docstring
+    return dropped
+
+
 def thread_cpu(t: threading.Thread | None) -> float:
     if t is None or t.ident is None or not t.is_alive():
         return 0.0
@@ -149,21 +171,32 @@ def chromium_cpu(profile: Path) -> float:
 
 
 class Wire:
-    """Every goal write the loop makes, and the times of those whose target had just changed."""
+    """The times goals went on the wire right after the target changed: ``write_goals`` returning (a
+    write between ticks), or a tick's ``cycle`` starting (its write goes out first, then the read)."""
 
     def __init__(self, daemon: Daemon) -> None:
         self.changed: list[float] = []
-        bus = daemon.bus
-        real = bus.write_goals
+        bus: Any = daemon.bus
+        write, cycle = bus.write_goals, getattr(bus, "cycle", None)
 
-        def write(goals: Sequence[float]) -> bool:
-            ok = real(goals)
+        def changed() -> bool:
             cmd = daemon.command
-            if cmd is not None and cmd.target_changed:
+            return cmd is not None and cmd.target_changed
+
+        def write_goals(goals: Sequence[float]) -> bool:
+            ok = write(goals)
+            if changed():
                 self.changed.append(time.monotonic())
             return bool(ok)
 
-        bus.write_goals = write  # type: ignore[method-assign]  # the benchmark's probe on the wire
+        def cycle_goals(goals: Sequence[float]) -> Any:
+            if changed():
+                self.changed.append(time.monotonic())
+            return cycle(goals)
+
+        bus.write_goals = write_goals  # the benchmark's probes on the wire
+        if cycle is not None:
+            bus.cycle = cycle_goals
 
     def next_after(self, n: int, timeout: float = 1.0) -> float | None:
         end = time.monotonic() + timeout
@@ -327,6 +360,7 @@ def main() -> int:
     from selenium import webdriver
     from selenium.webdriver.chrome.service import Service
 
+    dropped = guard_sync_read()
     tmp = Path(tempfile.mkdtemp(prefix="bench-web-"))
     link = tmp / "dxl0"
     sim_args = [FSIM, "dxl", "--ids", "1,2", "--baud", "1000000", "--link", str(link), "--wire-timing"]
@@ -476,6 +510,8 @@ def main() -> int:
             for f, name in (("lat_p50", "latency p50"), ("lat_p99", "latency p99"), ("loop_cpu", "loop CPU")):
                 rs = [b[f] / a[f] for a, b in zip(results["A"], results[k], strict=True)]
                 print(f"  {k}/A {name}: median {statistics.median(rs):.2f}x [{min(rs):.2f}, {max(rs):.2f}]")
+        if dropped[0]:
+            print(f"# {dropped[0]} late Sync Read replies of the wrong length dropped (see guard_sync_read)")
     finally:
         if client is not None:
             client.terminate()

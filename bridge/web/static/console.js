@@ -17,6 +17,8 @@
   const NUDGE = 0.02; // ball units per arrow key (about 2.3 degrees with the arcball); Shift: x5
   const PLOT_S = 30;
   const PING_EVERY_MS = 2000;
+  const TEXT_MS = 100;
+  const PLOT_MS = 200;
   const MOVE_MS = 4; // at most one ball move per 4 ms (250 a second); the newest position wins
   const RAW = "onpointerrawupdate" in window;
   const C = {
@@ -43,6 +45,7 @@
     dirty: true, // the sphere and the gauges
     ballDirty: true,
     plotDirty: true,
+    textDirty: false,
     viewKey: "",
     pings: [], // recent {rtt, offset} (s)
     noticeTimer: null,
@@ -217,6 +220,14 @@
       h.push({ t: r.t, tp: r.target.pan_deg, tt: r.target.tilt_deg, pp: r.present.pan_deg, pt: r.present.tilt_deg });
       while (h.length && h[0].t < r.t - PLOT_S) h.shift();
     }
+    const vk = `${r.q_target}|${r.q_goal}|${r.q_present}`;
+    if (vk !== st.viewKey) { st.viewKey = vk; st.dirty = true; }
+    st.plotDirty = st.textDirty = true;
+    schedule();
+  }
+
+  /** The numbers and the status (at most TEXT_MS apart: every change costs the page a layout). */
+  function showText(r) {
     for (const k of ["present", "goal", "target"]) {
       setText(`${k}-pan`, r[k] ? fmt(r[k].pan_deg) : "-");
       setText(`${k}-tilt`, r[k] ? fmt(r[k].tilt_deg) : "-");
@@ -231,14 +242,12 @@
     setText("mode", r.mode);
     setText("dragging", r.dragging ? "yes" : "no");
     const hold = $("hold");
-    hold.setAttribute("aria-pressed", r.hold ? "true" : "false");
+    const pressed = r.hold ? "true" : "false";
+    if (hold.getAttribute("aria-pressed") !== pressed) hold.setAttribute("aria-pressed", pressed);
     const sel = $("mapping");
     if (document.activeElement !== sel && sel.value !== r.mode) sel.value = r.mode;
     controller(r.controller);
     presets(r.presets);
-    const vk = `${r.q_target}|${r.q_goal}|${r.q_present}`;
-    if (vk !== st.viewKey) { st.viewKey = vk; st.dirty = true; }
-    st.plotDirty = true;
   }
 
   /** Text changes only when it changed (the page then does no layout at rest). */
@@ -346,6 +355,7 @@
       sendBall("down", p, ev);
       st.keepaliveTimer = setInterval(keepalive, st.keepaliveMs);
       st.ballDirty = true;
+      schedule();
     });
     // pointerrawupdate (secure contexts: localhost, https) comes as the input arrives; pointermove waits
     // for the next frame. Moves closer together than MOVE_MS are merged into the newest one.
@@ -355,6 +365,7 @@
       d.last = ballPoint(ev);
       d.lastEvent = ev;
       st.ballDirty = true;
+      schedule();
       const wait = d.lastSent + MOVE_MS - performance.now();
       if (wait <= 0) sendMove(d);
       else if (!d.timer) d.timer = setTimeout(() => { d.timer = null; if (st.drag === d) sendMove(d); }, wait);
@@ -411,6 +422,7 @@
     st.keepaliveTimer = null;
     $("ball").classList.remove("dragging");
     st.ballDirty = true;
+    schedule();
   }
 
   // -- drawing ----------------------------------------------------------------------------------------
@@ -707,18 +719,30 @@
     ctx.stroke();
   }
 
-  let lastPlot = 0;
+  // Frames only when something changed; the plot and the text at most every PLOT_MS / TEXT_MS.
+  let queued = false, lastPlot = -Infinity, lastText = -Infinity, later = null;
+  function schedule() {
+    if (!queued) { queued = true; requestAnimationFrame(frame); }
+  }
   function frame(now) {
+    queued = false;
     if (st.ballDirty) { st.ballDirty = false; drawBall(); }
     if (st.dirty) {
       st.dirty = false;
       drawSphere();
       drawGauge("pan-gauge", false);
       drawGauge("tilt-gauge", true);
-      st.plotDirty = true;
     }
-    if (st.plotDirty && now - lastPlot >= 100) { st.plotDirty = false; lastPlot = now; drawPlot(); }
-    requestAnimationFrame(frame);
+    let wait = Infinity;
+    if (st.textDirty && st.rec) {
+      if (now - lastText >= TEXT_MS) { st.textDirty = false; lastText = now; showText(st.rec); }
+      else wait = Math.min(wait, lastText + TEXT_MS - now);
+    }
+    if (st.plotDirty) {
+      if (now - lastPlot >= PLOT_MS) { st.plotDirty = false; lastPlot = now; drawPlot(); }
+      else wait = Math.min(wait, lastPlot + PLOT_MS - now);
+    }
+    if (wait < Infinity && later === null) later = setTimeout(() => { later = null; schedule(); }, wait);
   }
 
   function start() {
@@ -726,9 +750,9 @@
     wireControls();
     wireBall();
     controller(null);
-    window.addEventListener("resize", () => { st.dirty = st.ballDirty = st.plotDirty = true; });
+    window.addEventListener("resize", () => { st.dirty = st.ballDirty = st.plotDirty = true; schedule(); });
     setInterval(() => ping(), PING_EVERY_MS);
-    requestAnimationFrame(frame);
+    schedule();
     connect();
   }
 
