@@ -207,4 +207,4 @@ def run_daemon(
 
 
 import bridge.cli._remote_opts  # noqa: E402  (registers bridge run --remote; imports no zenoh)
-import bridge.web.hooks  # noqa: E402, F401  (registers bridge run --web; imports no aiohttp)
+import bridge.cli._web_opts  # noqa: E402, F401  (registers bridge run --web; imports no aiohttp)

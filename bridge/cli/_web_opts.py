@@ -1,10 +1,12 @@
-"""``bridge run --web [HOST:]PORT``: the option and the service hook that start the web console.
+"""``bridge run --web [HOST:]PORT``: the option and the service hook that start the web console
+(:mod:`bridge.web.server`).
 
-Imported by :mod:`bridge.cli.run` (which calls the hooks): light, so ``bridge --help`` never imports
-aiohttp. The service hook checks ``--web`` (or ``web.bind``) and that aiohttp is installed before any
-device opens (bad value or missing aiohttp: exit 2, naming the fix); the extension it returns starts
-the server once the daemon is set up, prints where it is (and its token) on stderr, and registers its
-shutdown on the run's exit stack.
+Registered on ``bridge run``'s extension points (:data:`bridge.cli.run.OPTION_HOOKS`,
+:data:`bridge.cli.run.SERVICE_HOOKS`); light, so ``bridge --help`` never imports aiohttp. The service
+hook checks ``--web`` (or ``web.bind``) and that aiohttp is installed before any device opens (a bad
+value or no aiohttp: exit 2, naming the fix); the extension it returns starts the server once the daemon
+is set up, prints where it is (and its token) on stderr, and registers its shutdown on the run's exit
+stack.
 """
 
 from __future__ import annotations
@@ -14,9 +16,10 @@ import contextlib
 import sys
 from typing import TYPE_CHECKING
 
-from bridge.cli import run
 from bridge.config import parse_bind
 from bridge.errors import DeviceError, InputError
+
+from . import run
 
 if TYPE_CHECKING:
     from bridge.config import Config
