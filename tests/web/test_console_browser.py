@@ -362,16 +362,14 @@ def test_screenshot(rig: Rig, driver: WebDriver, tmp_path: Path) -> None:
     rig.free()
     rig.settle(0.0, 0.0)
     out = os.environ.get("BRIDGE_WEB_SCREENSHOT")
-    driver.set_window_size(1280, 1010)
     open_console(driver, rig.url)
     if out:
         for dx, dy in ((70, -30), (-40, -20), (-60, 30)):
             mouse_drag(driver, dx, dy)
             time.sleep(0.8)
-        rig.ctl({"cmd": "store", "name": "a"})
-        rig.ctl({"cmd": "lease", "action": "release"})
-        mouse_drag(driver, 40, -40, release=False)
-        time.sleep(0.8)
+        click(driver, "preset-store")  # preset "a", the field's default
+        mouse_drag(driver, 80, -50, release=False)
+        time.sleep(0.15)  # mid-glide: target, commanded and present apart
     path = Path(out) if out else tmp_path / "web-console.png"
     assert driver.save_screenshot(str(path))
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
