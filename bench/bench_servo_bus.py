@@ -265,6 +265,41 @@ def waiting(path: Path, baud: int) -> None:
     ours.close()
 
 
+def serial_work(path: Path, baud: int, n: int = 2000) -> str:
+    """Where the bus's time goes between two replies: from the reply's arrival to ``read()`` returning
+    (parse, CRC, radians, the reading), and ``write_goals`` (radians to ticks, clamping, encoding, the
+    write). This is the work the raw loop does not do, on the cycle's critical path."""
+    cfg = Config().with_overrides(port=str(path), baud=baud)
+    bus = DxlBus.from_config(replace(cfg, bus=replace(cfg.bus, watchdog_ms=0)), read_velocity=False)
+    bus.open()
+    assert bus.link is not None
+    port = bus.link.port
+    exchange = port.exchange
+    arrived = [0]
+
+    def stamped(data: bytes, timeout_s: float) -> tuple[bytes, float]:
+        got = exchange(data, timeout_s)
+        arrived[0] = time.perf_counter_ns()
+        return got
+
+    port.exchange = stamped  # type: ignore[method-assign]  # instrumenting one instance for the bench
+    angles = [(tick_angle(a), tick_angle(b)) for a, b in (goal_ticks(i) for i in range(200))]
+    after_reply, writing = [], []
+    for i in range(n):
+        t0 = time.perf_counter_ns()
+        bus.write_goals(angles[i % 200])
+        t1 = time.perf_counter_ns()
+        bus.read()
+        t2 = time.perf_counter_ns()
+        writing.append((t1 - t0) / 1e3)
+        after_reply.append((t2 - arrived[0]) / 1e3)
+    bus.close()
+    return (
+        f"bus, between replies ({n} cycles): reply -> read() returns "
+        f"{statistics.median(after_reply):.1f} us, write_goals {statistics.median(writing):.1f} us (medians)"
+    )
+
+
 def measure(run: Callable[[int], int], n: int) -> tuple[float, float, int]:
     c0, t0 = time.process_time(), time.perf_counter()
     fails = run(n)
@@ -303,6 +338,7 @@ def scenario(name: str, rounds: int, cycles: int, tmp: Path, first: bool = False
                 results[key].failures += fails
         for _, close in made.values():
             close()
+        between = serial_work(path, baud) if wire else ""
     finally:
         sim.stop()
     limit = baud / (CYCLE_BYTES * 10)
@@ -314,6 +350,8 @@ def scenario(name: str, rounds: int, cycles: int, tmp: Path, first: bool = False
     for key, r in results.items():
         share = statistics.median(r.rates) / limit * 100
         print(f"{key:11s} {med(r.rates):>30s} {med(r.cpu_us):>31s} {share:6.1f} {r.failures:6d}")
+    if between:
+        print(between)
     for cand in ("bus", "bus.cycle"):
         b = results[cand]
         for base in ("sdk", "sdk.busport", "raw", "naive"):

@@ -166,7 +166,8 @@ class DxlLink:
                 buf += more
 
     def sync_read(self, group: SyncRead, timeout_s: float) -> dict[int, Status]:
-        """Send a plain Sync Read and collect the status of each listed servo before the timeout."""
+        """Send a plain Sync Read and collect the status of each listed servo (with the data asked for)
+        before the timeout."""
         port = self.port
         port.flush_input()
         port.send(group.request)
@@ -181,7 +182,8 @@ class DxlLink:
                     break
                 continue
             for status in stream.feed(data):
-                if status.servo_id in wanted:
+                # a status of another length is a late reply to an earlier transaction, not this one's
+                if status.servo_id in wanted and len(status.params) == group.length:
                     got[status.servo_id] = status
         return got
 

@@ -126,3 +126,22 @@ def test_hang_up_while_waiting_is_port_gone(start_sim: SimFactory) -> None:
     with pytest.raises(PortGoneError):
         port.receive(64, time.monotonic() + 1.0)  # the pty hangs up: readable, no data
     port.close()
+
+
+def test_sync_read_skips_a_late_reply_to_another_read(start_sim: SimFactory) -> None:
+    """A status of a listed ID with the wrong amount of data (a late reply to an earlier Sync Read; here
+    ID 2's, arriving before ID 1's real reply) is not taken for this read's."""
+    from bridge.servo.protocol2 import SyncRead, encode_status
+
+    sim = start_sim(wire_timing=True)  # each servo's reply arrives on its own
+    port = BusPort(str(sim.path), 1_000_000, usb_latency_s=0.01)
+    port.open()
+    link = DxlLink(port, 2)
+    late = encode_status(2, 0, bytes(8))  # what a Sync Read of 128..135 got
+    sim.ctl(cmd="garbage", bytes=late.hex(" "), when="next_reply")
+    group = SyncRead(64, 35, (1, 2), "35s")
+    got = link.sync_read(group, port.timeout_s(len(group.request), group.reply_length, 2))
+    assert sorted(got) == [1, 2]
+    assert [len(got[i].params) for i in (1, 2)] == [35, 35]
+    assert got[2].params[68 - 64] == 2  # Status Return Level, from the real reply
+    port.close()
