@@ -55,8 +55,11 @@ def remote_service(args: argparse.Namespace, cfg: Any) -> Extension | None:
         service = GimbalService(session, key, daemon.inbox, daemon.hub, daemon.clock, rcfg, boot=boot_id())
         service.start()
         stack.callback(service.close)
-        where = ", ".join(rcfg.listen) or "Zenoh's default endpoints"
-        log.info("remote: rig %s on Zenoh (listening on %s)", key, where)
+        listening = ", ".join(rcfg.listen) or (
+            f"the endpoints of {rcfg.zenoh_config}" if rcfg.zenoh_config else "no endpoint"
+        )
+        connecting = ", ".join(rcfg.connect) or "none"
+        log.info("remote: rig %s on Zenoh (listening on %s; connecting to %s)", key, listening, connecting)
 
     return start
 

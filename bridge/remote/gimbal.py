@@ -128,6 +128,8 @@ class GimbalService:
         self._closing.set()
         self._wake.set()
         self._sub.close()
+        for th in self._threads[:2]:  # the watchdog and the telemetry publisher stop at once
+            th.join(timeout=1.0)  # (before the publisher goes: undeclaring it under a put is an error)
         z = import_zenoh()
         for ent in self._entities:
             try:
@@ -142,7 +144,7 @@ class GimbalService:
             if item is not None:
                 self._drop(item[1])
         self._queries.put(None)
-        for th in self._threads:
+        for th in self._threads[2:]:
             th.join(timeout=1.0)
         with self._lock:
             for name, tr in sorted(self.trackers.items()):

@@ -3,10 +3,11 @@
 Order of precedence: the JSON5 file of ``remote.zenoh_config`` (TLS, access control, anything else Zenoh
 takes) is the base; ``remote.mode`` and ``remote.multicast_scouting`` are applied on top; the endpoints
 are the command line's (``--zenoh-listen``/``--zenoh-connect``) when given, else the table's, else the
-file's. Everything is checked before any device opens: a bad endpoint, mode or file is an
-:class:`~bridge.errors.InputError` (exit 2) naming it; a session that cannot open (a port in use) is a
-:class:`~bridge.errors.DeviceError` (exit 1). Zenoh is an optional extra: without it the error says how
-to install it.
+file's. Without any listen endpoint (and without multicast scouting) the session listens nowhere: an
+operator or ``bridge ctl`` opens no port unless asked to. Everything is checked before any device
+opens: a bad endpoint, mode or file is an :class:`~bridge.errors.InputError` (exit 2) naming it; a
+session that cannot open (a port in use) is a :class:`~bridge.errors.DeviceError` (exit 1). Zenoh is an
+optional extra: without it the error says how to install it.
 """
 
 from __future__ import annotations
@@ -105,6 +106,12 @@ def session_config(rcfg: RemoteConfig, *, what: str = "remote") -> zenoh.Config:
     ]
     if rcfg.listen:
         settings.append(("listen", "listen/endpoints", list(rcfg.listen)))
+    elif not rcfg.multicast_scouting and zc.get_json("listen/endpoints") == z.Config().get_json(
+        "listen/endpoints"
+    ):
+        # no endpoint asked for, none in the file, no scouting: listen nowhere (Zenoh's default for a peer
+        # is a random TCP port on every interface, which only scouting could tell anyone about)
+        settings.append(("listen", "listen/endpoints", []))
     if rcfg.connect:
         settings.append(("connect", "connect/endpoints", list(rcfg.connect)))
     for name, key, value in settings:
