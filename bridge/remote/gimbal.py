@@ -4,7 +4,8 @@
   :class:`~bridge.remote.tracker.OperatorTracker`; its events go to the loop as
   :class:`~bridge.daemon.inbox.Steer` items under the client ``remote:NAME``, which the loop applies
   only while that client holds the lease (heartbeats renew it). An operator silent for
-  ``remote.input_timeout_s`` gets ``InputLost`` (``policy.input_lost`` applies) from the watchdog thread.
+  ``remote.input_timeout_s`` gets ``InputLost`` (``policy.input_lost`` applies) from the watchdog thread,
+  and its lease is released.
 - ``KEY/ctl`` (queryable): a control message (the control socket's, ``docs/control-socket.md``) as the
   query's payload; the reply is the loop's reply. The message's ``client`` names the lease holder
   (``remote:NAME``; without one, ``remote:anonymous``). Queries are reliable (a reply or a timeout).
@@ -21,7 +22,7 @@ import threading
 from typing import TYPE_CHECKING, Any
 
 from bridge.config import RemoteConfig
-from bridge.control.events import InputLost
+from bridge.control.events import Event
 from bridge.daemon.inbox import Inbox, Request, Steer
 from bridge.daemon.telemetry import TelemetryHub
 from bridge.remote.protocol import (
@@ -191,15 +192,20 @@ class GimbalService:
             if self._wake.wait(wait):
                 self._wake.clear()
             now = self.clock.monotonic()
-            lost: list[tuple[str, float]] = []
+            gone: list[tuple[str, list[Event], float]] = []
             with self._lock:
                 for name, tracker in self.trackers.items():
-                    last = tracker.last_rx
-                    if tracker.check(now) and last is not None:
-                        lost.append((name, now - last))
-            for name, silent in lost:
+                    was, last = tracker.silent, tracker.last_rx
+                    events = tracker.check(now)
+                    if tracker.silent and not was and last is not None:
+                        gone.append((name, events, now - last))
+            for name, events, silent in gone:
+                client = CLIENT_PREFIX + name
                 log.warning("remote: operator %s silent for %.3f s: input lost", name, silent)
-                self.inbox.put(Steer(CLIENT_PREFIX + name, [InputLost()]))
+                if events:
+                    self.inbox.put(Steer(client, events))
+                # and its lease goes (as when a web page disconnects): another operator may take over now
+                self.inbox.put(Request({"cmd": "lease", "action": "release"}, client=client))
 
     # -- telemetry --------------------------------------------------------------------------------------
     def _telemetry(self) -> None:

@@ -358,6 +358,8 @@ def test_the_operator_killed_mid_drag_loses_the_input_within_the_timeout(
         # reports came every 10 ms: the last message left at most a few ms before the kill
         assert 0.3 - 0.1 <= lost["t"] - killed_at <= 0.3 + 0.15
         assert lost["target"] == {"pan_deg": 0.0, "tilt_deg": 0.0}  # neutral, no delay: home
+        freed = next(rec for _, rec in records if rec["controller"] is None)  # its lease goes too
+        assert freed["t"] - lost["t"] < 0.1
         final = settle(session, "mast")
         assert close_enough(final["present"], {"pan_deg": 0.0, "tilt_deg": 0.0}, TICK_DEG)
     finally:

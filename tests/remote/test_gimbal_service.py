@@ -123,7 +123,7 @@ def test_input_steers_under_the_lease_and_silence_loses_it_within_the_timeout(se
     lost_at = None
     holder = None
     for _, rec in records:
-        if rec["target"]["pan_deg"] < -5.0:
+        if holder is None and rec["target"]["pan_deg"] < -5.0:
             holder = rec["controller"]
         if rec["input"] == "lost":
             lost_at = rec["t"]
@@ -133,6 +133,8 @@ def test_input_steers_under_the_lease_and_silence_loses_it_within_the_timeout(se
     # the watchdog fires at the timeout after the last message; telemetry shows it within one record
     assert 0.3 - 0.01 <= lost_at - last_sent <= 0.3 + 0.1
     service = served.services[0]
+    [(_, st)] = ask(served, "site/a", {"cmd": "state"})
+    assert st["state"]["controller"] is None  # the silent operator's lease was released
     assert service.bad_messages == 1
     tracker = service.trackers["alice"]
     assert tracker.stats.applied == 20 and tracker.stats.timeouts == 1
