@@ -123,28 +123,6 @@ class Feeder:
             self._thread.join()
 
 
-def guard_sync_read() -> list[int]:
-    """Drop Sync Read statuses whose data length is not the group's (a late reply to an earlier read).
-
-    A workaround for this benchmark only: the bus's error poll (``DxlBus._poll_block``, plain Sync Read
-    path) indexes ``status.params`` without checking its length, so on a loaded machine a late 8-byte
-    reply to the previous read ends the loop with an IndexError. Returns the counter of dropped ones.
-    """
-    from bridge.servo.link import DxlLink
-
-    dropped = [0]
-    real = DxlLink.sync_read
-
-    def sync_read(self: DxlLink, group: Any, timeout_s: float) -> dict[int, Any]:
-        got = real(self, group, timeout_s)
-        ok = {i: st for i, st in got.items() if len(st.params) == group.length}
-        dropped[0] += len(got) - len(ok)
-        return ok
-
-    DxlLink.sync_read = sync_read  # type: ignore[method-assign]  # see the docstring
-    return dropped
-
-
 def thread_cpu(t: threading.Thread | None) -> float:
     if t is None or t.ident is None or not t.is_alive():
         return 0.0
@@ -360,7 +338,6 @@ def main() -> int:
     from selenium import webdriver
     from selenium.webdriver.chrome.service import Service
 
-    dropped = guard_sync_read()
     tmp = Path(tempfile.mkdtemp(prefix="bench-web-"))
     link = tmp / "dxl0"
     sim_args = [FSIM, "dxl", "--ids", "1,2", "--baud", "1000000", "--link", str(link), "--wire-timing"]
@@ -510,8 +487,6 @@ def main() -> int:
             for f, name in (("lat_p50", "latency p50"), ("lat_p99", "latency p99"), ("loop_cpu", "loop CPU")):
                 rs = [b[f] / a[f] for a, b in zip(results["A"], results[k], strict=True)]
                 print(f"  {k}/A {name}: median {statistics.median(rs):.2f}x [{min(rs):.2f}, {max(rs):.2f}]")
-        if dropped[0]:
-            print(f"# {dropped[0]} late Sync Read replies of the wrong length dropped (see guard_sync_read)")
     finally:
         if client is not None:
             client.terminate()
