@@ -208,9 +208,11 @@ def test_replay_over_the_socket_plays_and_stops(live: Live, tmp_path: Path) -> N
     tour = tmp_path / "t.csv"
     tour.write_text("t,pan_deg,tilt_deg\n0,5,0\n0.3,12,4\n")
     with live.ctl() as c:
-        assert c.request({"cmd": "replay", "file": str(tour)}) == {"ok": True, "keyframes": 2, "duration_s": 0.3}
+        started = c.request({"cmd": "replay", "file": str(tour)})
+        assert started == {"ok": True, "keyframes": 2, "duration_s": 0.3}
         for rec in c.watch():
-            if rec["present"]["pan_deg"] == pytest.approx(12.0, abs=0.1) and live.daemon.target_source is None:
+            arrived = rec["present"]["pan_deg"] == pytest.approx(12.0, abs=0.1)
+            if arrived and live.daemon.target_source is None:
                 break
     assert live.bus.goals == pytest.approx([math.radians(12.0), math.radians(4.0)])
     bad = tmp_path / "bad.csv"
@@ -219,5 +221,6 @@ def test_replay_over_the_socket_plays_and_stops(live: Live, tmp_path: Path) -> N
         reply = c.request({"cmd": "replay", "file": str(bad)})
         assert reply["ok"] is False
         assert reply["error"].startswith(f"replay: {bad}: keyframe 1 (t=0) points outside the joint limits")
-        assert c.request({"cmd": "replay", "file": str(tmp_path / "none.csv")})["error"].startswith("replay: ")
+        missing = c.request({"cmd": "replay", "file": str(tmp_path / "none.csv")})
+        assert missing["error"].startswith("replay: ")
         assert c.request({"cmd": "replay_stop"}) == {"ok": True, "stopped": False}

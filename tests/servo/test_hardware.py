@@ -1,4 +1,6 @@
-"""Opt-in: the bus on a real Dynamixel rig (``uv run pytest --hw-port /dev/ttyUSB0 tests/servo/test_hardware.py``).
+"""Opt-in: the bus on a real Dynamixel rig.
+
+    uv run pytest --hw-port /dev/ttyUSB0 tests/servo/test_hardware.py
 
 Uses the rig of ``configs/default.toml`` (IDs 1 and 2 at 1 Mbit/s; give ``--hw-port`` the adapter) and
 moves nothing: setup puts each goal on the present position, and the test only reads.
