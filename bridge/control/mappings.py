@@ -50,12 +50,14 @@ scale, so a given ball travel turns the camera about as far in every mapping."""
 @dataclass(frozen=True, slots=True)
 class Cursor:
     """The virtual cursor and the current drag: ``pos`` (ball units), the drag's start point ``anchor``
-    and its start orientation ``anchor_q``; ``dragging`` false means the cursor rests at the centre."""
+    and its start orientation ``anchor_q``; ``dragging`` false means the cursor rests at the centre.
+    ``held``: a pointer holds the drag (a browser's button is down): it ends on release, never on idle."""
 
     pos: tuple[float, float] = (0.0, 0.0)
     anchor: tuple[float, float] = (0.0, 0.0)
     anchor_q: Quat = (1.0, 0.0, 0.0, 0.0)
     dragging: bool = False
+    held: bool = False
 
 
 REST = Cursor()

@@ -244,9 +244,9 @@ class _Step:
             return
         if ev.phase == "down":
             if s.mode == "arcball":
-                s.cursor = mp.Cursor((ev.x, ev.y), (ev.x, ev.y), quat_from_joints(s.target), True)
+                s.cursor = mp.Cursor((ev.x, ev.y), (ev.x, ev.y), quat_from_joints(s.target), True, held=True)
             else:
-                s.cursor = mp.Cursor((ev.x, ev.y), (0.0, 0.0), s.cursor.anchor_q, True)
+                s.cursor = mp.Cursor((ev.x, ev.y), (0.0, 0.0), s.cursor.anchor_q, True, held=True)
             return
         if ev.phase == "up":
             if s.mode != "rate":
@@ -262,18 +262,18 @@ class _Step:
             anchor, q0 = s.cursor.anchor, s.cursor.anchor_q
             if clamped:
                 anchor, q0 = (ev.x, ev.y), quat_from_joints(s.target)
-            s.cursor = mp.Cursor((ev.x, ev.y), anchor, q0, True)
+            s.cursor = mp.Cursor((ev.x, ev.y), anchor, q0, True, held=True)
         elif s.mode == "trackball":
             proj = mp.projector(m.projection)
             d = camera_delta(trackball(proj(*s.cursor.pos), proj(ev.x, ev.y)), grab_world=m.grab_world)
             s.target, _ = project(normalize(multiply(quat_from_joints(s.target), d)), lim, s.target)
-            s.cursor = mp.Cursor((ev.x, ev.y), (0.0, 0.0), s.cursor.anchor_q, True)
+            s.cursor = mp.Cursor((ev.x, ev.y), (0.0, 0.0), s.cursor.anchor_q, True, held=True)
         elif s.mode == "rate":
-            s.cursor = mp.Cursor((ev.x, ev.y), (0.0, 0.0), s.cursor.anchor_q, True)
+            s.cursor = mp.Cursor((ev.x, ev.y), (0.0, 0.0), s.cursor.anchor_q, True, held=True)
         else:
             ux, uy = ev.x - s.cursor.pos[0], ev.y - s.cursor.pos[1]
             self.move(ux, uy)
-            s.cursor = mp.Cursor((ev.x, ev.y), (0.0, 0.0), s.cursor.anchor_q, True)
+            s.cursor = mp.Cursor((ev.x, ev.y), (0.0, 0.0), s.cursor.anchor_q, True, held=True)
         if s.target != before:
             self.changed = True
 
@@ -375,9 +375,14 @@ class _Step:
                 if target != s.target:
                     self.changed = True
                 s.target = target
-                s.cursor = mp.Cursor(pos, (0.0, 0.0), s.cursor.anchor_q, math.hypot(*pos) > 1e-6)
+                s.cursor = mp.Cursor(
+                    pos, (0.0, 0.0), s.cursor.anchor_q, math.hypot(*pos) > 1e-6, s.cursor.held
+                )
         elif (
-            s.cursor.dragging and self.p.mapping.drag == "idle" and self.now - s.last_motion_t >= m.idle_end_s
+            s.cursor.dragging
+            and not s.cursor.held
+            and self.p.mapping.drag == "idle"
+            and self.now - s.last_motion_t >= m.idle_end_s
         ):
             s.cursor = mp.REST
         if (

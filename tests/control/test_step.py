@@ -351,3 +351,18 @@ def test_trackball_mapping_uses_the_gortler_rotation() -> None:
     d.roll(200, 0)
     expected = camera_delta(trackball(project_sphere(0.0, 0.0), project_sphere(0.05, 0.0)))
     assert d.s.target[0] == pytest.approx(pan_tilt_from_quat(expected)[0], abs=1e-12)
+
+
+def test_a_held_pointer_drag_does_not_end_on_idle() -> None:
+    d = Driver(params())
+    d.send(Pointer("down", 0.0, 0.0))
+    d.send(Pointer("move", 0.1, 0.0))
+    d.idle(1.0)  # the button is still down: the drag goes on
+    assert d.s.cursor.dragging
+    d.send(Pointer("move", 0.2, 0.0))
+    expected = pan_tilt_from_quat(camera_delta(arcball(project_sphere(0.0, 0.0), project_sphere(0.2, 0.0))))[
+        0
+    ]
+    assert d.s.target[0] == pytest.approx(expected, abs=1e-12)
+    d.send(Pointer("up"))
+    assert not d.s.cursor.dragging
