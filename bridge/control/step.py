@@ -375,6 +375,8 @@ class _Step:
                 if target != s.target:
                     self.changed = True
                 s.target = target
+                if s.cursor.held:  # a pointer holds the stick where it is: no spring back
+                    pos = s.cursor.pos
                 s.cursor = mp.Cursor(
                     pos, (0.0, 0.0), s.cursor.anchor_q, math.hypot(*pos) > 1e-6, s.cursor.held
                 )
