@@ -622,6 +622,10 @@ def parse_config(text: str, source: str = "<config>") -> Config:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{source}: not valid TOML: {exc}") from None
+    except ValueError as exc:  # tomllib's int() of an integer longer than Python converts (4300 digits)
+        raise InputError(f"{source}: not valid TOML: {str(exc).split(';')[0]}") from None
+    except RecursionError:  # tomllib recurses once per nested array or inline table
+        raise InputError(f"{source}: not valid TOML: arrays or tables nested too deeply") from None
     cfg = _build(Config, raw, source, "")
     cfg = dataclasses.replace(cfg, source=source)
     _check_whole(cfg, source)
@@ -717,7 +721,12 @@ def _value(tp: Any, value: Any, source: str, path: str, f: dataclasses.Field[Any
     elif tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise InputError(f"{where}: expected a number, got {_describe(value)}")
-        value = float(value)
+        try:
+            value = float(value)
+        except OverflowError:  # an integer beyond the float range
+            raise InputError(
+                f"{where}: expected a finite number, got an integer of {len(str(value))} digits"
+            ) from None
         if not math.isfinite(value):
             raise InputError(f"{where}: expected a finite number, got {value!r}")
     elif tp is str:

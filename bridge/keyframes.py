@@ -57,6 +57,10 @@ def _number(text: object, where: str, field: str) -> float:
         value = float(text)
     except ValueError:
         raise InputError(f"{where}: {field} is not a number: {text!r}") from None
+    except OverflowError:  # a JSON integer beyond the float range
+        raise InputError(
+            f"{where}: {field} is not a finite number: an integer of {len(str(text))} digits"
+        ) from None
     if not math.isfinite(value):
         raise InputError(f"{where}: {field} is not a finite number: {text!r}")
     return value
@@ -94,6 +98,8 @@ class _Builder:
     def build(self) -> Keyframes:
         if not self.times:
             raise InputError(f"{self.source}: no keyframes")
+        if not math.isfinite(self.times[-1] - self.times[0]):  # a tour's duration is a float too
+            raise InputError(f"{self.source}: the keyframe times span more seconds than a float holds")
         return Keyframes(tuple(self.times), tuple(self.quats), self.source)
 
 
@@ -180,6 +186,10 @@ def parse_jsonl(text: str, source: str) -> Keyframes:
             obj = json.loads(line)
         except json.JSONDecodeError as exc:
             raise InputError(f"{where}: not valid JSON: {exc.msg}") from None
+        except ValueError as exc:  # json's int() of an integer longer than Python converts (4300 digits)
+            raise InputError(f"{where}: not valid JSON: {str(exc).split(';')[0]}") from None
+        except RecursionError:  # json recurses once per nested array or object
+            raise InputError(f"{where}: not valid JSON: arrays or objects nested too deeply") from None
         if not isinstance(obj, dict):
             raise InputError(f"{where}: expected a JSON object, got {type(obj).__name__}")
         if "t" not in obj:

@@ -103,10 +103,15 @@ def tick_tolerance(cfg: Config) -> tuple[float, float, float]:
 
 
 def make_bus(cfg: Config, clock: Clock) -> ServoBus:
-    """The Dynamixel bus of ``cfg`` (not opened yet: :func:`start_daemon` sets it up)."""
+    """The Dynamixel bus of ``cfg`` (not opened yet: :func:`start_daemon` sets it up). A joint limit no
+    tick can express (``zero_tick`` too near the end of the range) is bad input: exit 2, nothing opened."""
     from bridge.servo.bus import DxlBus
+    from bridge.servo.interface import SetupError
 
-    return DxlBus(cfg.bus, cfg.joints, cfg.policy, clock)
+    try:
+        return DxlBus(cfg.bus, cfg.joints, cfg.policy, clock)
+    except SetupError as exc:
+        raise InputError(f"{cfg.source}: {exc}") from None
 
 
 def start_daemon(daemon: Daemon) -> None:

@@ -44,6 +44,9 @@ COMMANDS = (
 READ_ONLY = ("state", "stats", "watch", "lease")
 
 MAX_NAME = 64
+#: A ``ball`` point farther than this from the viewport's centre (in ball radii) is refused: no pointer
+#: is a million radii off its ball, and the ball mappings' squares stay far from overflowing.
+MAX_BALL = 1e6
 
 
 class MessageError(ValueError):
@@ -66,9 +69,17 @@ def _number(msg: Mapping[str, Any], cmd: str, key: str, *, required: bool = True
     v = msg[key]
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise MessageError(f"{cmd}: field '{key}' must be a number, got {_show(v)}")
-    if not math.isfinite(v):
-        raise MessageError(f"{cmd}: field '{key}' must be finite, got {v!r}")
+    if not _finite(v):
+        shown = repr(v) if isinstance(v, float) else _show(v)
+        raise MessageError(f"{cmd}: field '{key}' must be finite, got {shown}")
     return float(v)
+
+
+def _finite(v: float) -> bool:
+    try:
+        return math.isfinite(v)
+    except OverflowError:  # a JSON integer beyond the float range
+        return False
 
 
 def _show(v: Any) -> str:
@@ -180,12 +191,16 @@ def _goto(msg: Mapping[str, Any], params: Params) -> Goto:
             raise MessageError(f"goto: field 'q' must be [w, x, y, z], got {_show(q)}")
         vals: list[float] = []
         for i, c in enumerate(q):
-            if isinstance(c, bool) or not isinstance(c, (int, float)) or not math.isfinite(c):
+            if isinstance(c, bool) or not isinstance(c, (int, float)) or not _finite(c):
                 raise MessageError(f"goto: field 'q[{i}]' must be a finite number, got {_show(c)}")
             vals.append(float(c))
         n = math.sqrt(sum(c * c for c in vals))
-        if n == 0.0:
-            raise MessageError("goto: field 'q' is the zero quaternion")
+        if not 0.0 < n < math.inf:  # zero, or squares that overflow or underflow: scale first
+            big = max(abs(c) for c in vals)
+            if big == 0.0:
+                raise MessageError("goto: field 'q' is the zero quaternion")
+            vals = [c / big for c in vals]
+            n = math.sqrt(sum(c * c for c in vals))
         unit = (vals[0] / n, vals[1] / n, vals[2] / n, vals[3] / n)
         _, clamped = project(unit, lim, (0.0, 0.0, 0.0))
         if clamped:
@@ -235,5 +250,13 @@ def _ball(msg: Mapping[str, Any]) -> Pointer:
     assert px is not None and py is not None and w is not None and h is not None
     if not (w > 0 and h > 0):
         raise MessageError("ball: fields 'width' and 'height' must be positive")
-    x, y = viewport_to_ball(px, py, w, h)
+    try:
+        x, y = viewport_to_ball(px, py, w, h)
+    except ZeroDivisionError:  # a viewport so small that its ball's radius underflows to 0
+        x = y = math.inf
+    if not (abs(x) <= MAX_BALL and abs(y) <= MAX_BALL):
+        raise MessageError(
+            f"ball: fields 'px', 'py': ({px:g}, {py:g}) is more than {MAX_BALL:g} ball radii from the "
+            f"centre of a {w:g} x {h:g} viewport"
+        )
     return Pointer(phase, x, y)

@@ -217,7 +217,7 @@ class ControlSocketServer:
         """One request; False ends the connection."""
         try:
             msg = json.loads(line)
-        except (ValueError, UnicodeDecodeError) as exc:
+        except (ValueError, UnicodeDecodeError, RecursionError) as exc:  # RecursionError: nested too deep
             self._send(conn, {"ok": False, "error": f"not a JSON line: {exc}"})
             return True
         ident = msg.get("id") if isinstance(msg, dict) else None

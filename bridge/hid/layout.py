@@ -566,11 +566,14 @@ def _buttons_from_padding(
     fields: list[LayoutField], padding: list[tuple[int, int]], up_to: int
 ) -> tuple[list[LayoutField], list[tuple[int, int]]]:
     """Turn the constant bits right after the last Button-page button into buttons ``last+1..up_to``."""
-    buttons = [f for f in fields if f.role == "button" and f.usage >> 16 == BUTTON_PAGE and f.size == 1]
+    buttons = [
+        f
+        for f in fields
+        if f.role == "button" and f.button is not None and f.usage >> 16 == BUTTON_PAGE and f.size == 1
+    ]  # variable buttons only: a 1-bit Button-page array control names no button of its own
     if not buttons:
         return fields, padding
     last = max(buttons, key=lambda f: f.bit_offset)
-    assert last.button is not None
     end = last.bit_offset + 1
     number = max(f.button or 0 for f in buttons) + 1
     new_padding: list[tuple[int, int]] = []
