@@ -141,11 +141,11 @@ def motion_script(path: Path, *, drags: str = "three") -> Path:
             t += 0.01
         t += 0.6
         lines.append({"t": round(t, 4), "buttons": [1]})
-        t += 0.05
+        t += 0.15  # (an edge read in one batch with motion gives that motion the state after the edge)
         for _ in range(30):
             lines.append({"t": round(t, 4), "dx": -60, "dy": 10, "buttons": [1]})
             t += 0.01
-        t += 0.05
+        t += 0.15
         lines.append({"t": round(t, 4), "buttons": []})
         t += 0.6
         for _ in range(25):
@@ -291,11 +291,18 @@ def steered(tmp_path_factory: pytest.TempPathFactory, umockdev_run: str) -> Iter
             s.stop()
 
 
+def why(steered: dict[str, Any]) -> str:
+    """What to look at when the ends differ: the finals, overruns, and every warning of every process."""
+    out = [f"{k}: {steered[k]['final']} overruns {steered[k]['overruns']}" for k in ("local", "a", "b")]
+    for log in ("local_log", "gimbal_a_log", "gimbal_b_log", "operator_log"):
+        out += [f"{log}: {ln}" for ln in steered[log] if "WARNING" in ln or "ERROR" in ln]
+    return "\n".join(out)
+
+
 def test_the_remote_gimbal_ends_where_the_local_steering_ends(steered: dict[str, Any]) -> None:
     local, a = steered["local"]["final"], steered["a"]["final"]
     assert local["target"]["pan_deg"] < -20.0 and local["target"]["tilt_deg"] < -1.0  # it went somewhere
-    why = [*steered["operator_log"], *(ln for ln in steered["gimbal_a_log"] if "remote" in ln)]
-    assert close_enough(a["target"], local["target"], 1e-6), why
+    assert close_enough(a["target"], local["target"], 1e-6), why(steered)
     assert close_enough(a["present"], local["present"], TICK_DEG)
     op = steered["operator"]
     assert op["reports"] == 97 and op["total"] == [50, 250, 0, 0] and op["presses"] == [1]
@@ -313,7 +320,7 @@ def test_dropped_duplicated_and_reordered_messages_change_nothing(steered: dict[
         r" 2 stale \(duplicate or late\), 2 gaps \(2 missing\), [01] timeouts$", log[0]
     )
     local, b = steered["local"]["final"], steered["b"]["final"]
-    assert close_enough(b["target"], local["target"], 1e-6)
+    assert close_enough(b["target"], local["target"], 1e-6), why(steered)
     assert close_enough(b["present"], local["present"], TICK_DEG)
 
 
