@@ -8,8 +8,8 @@ Every ``--remote`` key without a wildcard is steered: the trackball's input goes
 (several keys: the gimbals move together). A key with a wildcard (``site/*``, ``site/**``) is watched:
 the telemetry of every rig under it shows on the status line. With only wildcard keys no trackball is
 opened. The status line (a live line on a terminal, one line a second otherwise) shows each rig's
-present pan/tilt, its input state and who holds control. SIGINT/SIGTERM stop (exit 130/0),
-``--duration`` ends with exit 0. The operator's name in the lease is ``--client``, else
+present pan/tilt, its input state and who holds control. SIGINT/SIGTERM stop it (exit 0, as the
+daemons), and so does ``--duration``. The operator's name in the lease is ``--client``, else
 ``remote.client``, else ``operate:USER@HOST``; the gimbal calls it ``remote:NAME``.
 """
 
@@ -97,7 +97,6 @@ def _run(args: argparse.Namespace) -> int:
     client = args.client or rcfg.client or default_client("operate")
     clock = SystemClock()
     stop = threading.Event()
-    code = 0
     with contextlib.ExitStack() as stack:
         session = open_session(zc)
         stack.callback(close_session, session)
@@ -137,7 +136,6 @@ def _run(args: argparse.Namespace) -> int:
                 stop=stop,
                 on_status=status.update,
             )
-        code = 130 if signals and signals[0] == signal.SIGINT else 0
         stop_reason = signal.Signals(signals[0]).name if signals else "duration"
         if summary is not None:
             from ._rig import write_summary
@@ -163,7 +161,7 @@ def _run(args: argparse.Namespace) -> int:
                     "rigs": {k: {"records": v.records, "last": v.record} for k, v in op.rigs().items()},
                 },
             )
-    return code
+    return 0
 
 
 @contextlib.contextmanager

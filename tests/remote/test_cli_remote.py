@@ -159,3 +159,18 @@ def test_watching_a_fleet_opens_no_trackball(tmp_path: Path, capsys: pytest.Capt
     s = json.loads(summary.read_text())
     assert s["steer"] == [] and s["watch"] == ["site/**"] and s["batches"] == 0 and s["rigs"] == {}
     assert out.strip().splitlines()[0] == "no telemetry yet"
+
+
+def test_operate_stops_on_sigterm_with_exit_0(tmp_path: Path) -> None:
+    import signal
+
+    summary = tmp_path / "op.json"
+    p = subprocess.Popen(
+        [sys.executable, "-m", "bridge", "operate", "--remote", "site/*", "--summary", str(summary)],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    assert p.stderr is not None
+    assert p.stderr.readline().strip() == "bridge operate: watching site/*"
+    p.send_signal(signal.SIGTERM)
+    assert p.wait(5.0) == 0
+    assert json.loads(summary.read_text())["stop"] == "SIGTERM"
