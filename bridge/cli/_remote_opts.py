@@ -60,6 +60,12 @@ def remote_service(args: argparse.Namespace, cfg: Any) -> Extension | None:
         )
         connecting = ", ".join(rcfg.connect) or "none"
         log.info("remote: rig %s on Zenoh (listening on %s; connecting to %s)", key, listening, connecting)
+        if not (rcfg.listen or rcfg.connect or rcfg.zenoh_config or rcfg.multicast_scouting):
+            log.warning(
+                "remote: %s can be reached by nobody: give --zenoh-listen or --zenoh-connect "
+                "(or remote.listen, remote.connect, remote.zenoh_config)",
+                key,
+            )
 
     return start
 
