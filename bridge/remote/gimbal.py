@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, Any
 from bridge.config import RemoteConfig
 from bridge.control.events import Event
 from bridge.daemon.inbox import Inbox, Request, Steer
-from bridge.daemon.telemetry import TelemetryHub
+from bridge.daemon.telemetry import Subscription, TelemetryHub
 from bridge.remote.protocol import (
     ProtocolError,
     ctl_key,
@@ -95,6 +95,7 @@ class GimbalService:
         self._entities: list[Any] = []
         self._publisher: Any = None
         self._warned: set[str] = set()
+        self._sub: Subscription = hub.subscribe(maxlen=1)  # the newest record only: latest wins
 
     # -- lifecycle --------------------------------------------------------------------------------------
     def start(self) -> None:
@@ -112,7 +113,6 @@ class GimbalService:
             s.declare_queryable(ctl_key(self.key), lambda q: self._enqueue("ctl", q)),
             s.declare_queryable(state_key(self.key), lambda q: self._enqueue("state", q)),
         ]
-        self._sub = self.hub.subscribe(maxlen=1)
         for name, target in (
             ("remote-watchdog", self._watchdog),
             ("remote-telemetry", self._telemetry),
