@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import re
 import sys
 from collections.abc import Callable, Iterable
@@ -63,12 +64,42 @@ def write_seeds(directory: Path, seeds: Iterable[bytes]) -> int:
     return new
 
 
-def main(test_one_input: Callable[[bytes], None], seeds: Callable[[], Iterable[bytes]]) -> None:
-    """Seed the corpus directory named first on the command line, then hand over to libFuzzer."""
+def dictionary_text(tokens: Iterable[bytes]) -> str:
+    """A libFuzzer dictionary (``-dict=``): one ``"token"`` per line, other bytes as ``\\xNN``."""
+    lines = []
+    for token in tokens:
+        body = "".join(chr(b) if 0x20 <= b < 0x7F and b not in b'"\\' else f"\\x{b:02x}" for b in token)
+        lines.append(f'"{body}"')
+    return "\n".join(lines) + "\n"
+
+
+def main(
+    test_one_input: Callable[[bytes], None],
+    seeds: Callable[[], Iterable[bytes]],
+    dictionary: Iterable[bytes] = (),
+) -> None:
+    """Seed the corpus directory named first on the command line, then hand over to libFuzzer.
+
+    ``dictionary``: tokens for libFuzzer's mutations (keys, keywords, edge-case numbers), passed as
+    ``-dict=`` (an anonymous memory file) unless the command line names a dictionary of its own.
+    """
     import atheris
 
-    positional = [a for a in sys.argv[1:] if not a.startswith("-")]
+    argv = list(sys.argv)
+    positional = [a for a in argv[1:] if not a.startswith("-")]
     if positional and not Path(positional[0]).is_file():
         write_seeds(Path(positional[0]), seeds())
-    atheris.Setup(sys.argv, test_one_input)
+    tokens = list(dictionary)
+    if tokens and not any(a.startswith("-dict=") for a in argv):
+        fd = os.memfd_create("fuzz.dict")
+        os.write(fd, dictionary_text(tokens).encode())
+        argv.append(f"-dict=/proc/self/fd/{fd}")
+    atheris.Setup(argv, test_one_input)
     atheris.Fuzz()
+
+
+#: Tokens of JSON text (messages, JSON Lines keyframes): keywords and numbers Python cannot hold.
+JSON_TOKENS = (
+    b"true", b"false", b"null", b"NaN", b"Infinity", b"-Infinity", b"1e308", b"-1e308", b"1e400",
+    b"5e-324", b"-0", b"1" + b"0" * 62, b"[[[[[[[[", b"{}", b"[]", b'""', b'":"', b"\\u0000",
+)  # fmt: skip

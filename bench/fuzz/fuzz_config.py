@@ -177,5 +177,18 @@ def seeds() -> list[bytes]:
     return out
 
 
+def dictionary() -> list[bytes]:
+    keys = set()
+    for table, value in _BASE.items():
+        keys.add(f"[{table}]\n".encode())
+        rows = value if isinstance(value, list) else [value]
+        for row in rows:
+            if isinstance(row, dict):
+                keys.update(f"{k} = ".encode() for k in row)
+    keys.update((b"[[joints]]\n", b"[presets.a]\n", b"nan", b"inf", b"-inf", b"1e400", b"0o777", b"0x"))
+    keys.update((b'"""', b'"\'"', b"[[", b"{", b"= [", b"1979-05-27T07:32:00Z"))
+    return sorted(keys)
+
+
 if __name__ == "__main__":
-    _harness.main(TestOneInput, seeds)
+    _harness.main(TestOneInput, seeds, dictionary())

@@ -61,5 +61,8 @@ def seeds() -> list[bytes]:
     return out
 
 
+DICTIONARY = (b"0x", b"R: ", b"N: ", b"E: ", b"//", b"/*", b"*/", b"#", b", ", b"\xef\xbb\xbf", b"{", b"\r\n")
+
+
 if __name__ == "__main__":
-    _harness.main(TestOneInput, seeds)
+    _harness.main(TestOneInput, seeds, DICTIONARY)

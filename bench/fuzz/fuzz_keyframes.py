@@ -104,5 +104,11 @@ def seeds() -> list[bytes]:
     return out
 
 
+def dictionary() -> list[bytes]:
+    columns = [b"t", b"qw", b"qx", b"qy", b"qz", b"pan_deg", b"tilt_deg", b"QW", b'"q"', b'"t"', b'"pan_deg"']
+    numbers = [b"nan", b"inf", b"-inf", b"1e309", b"0x10", b"1_0", b"\xd9\xa1", b"\xef\xbb\xbf"]
+    return [*_harness.JSON_TOKENS, *columns, *numbers, b"t,qw,qx,qy,qz\n", b"t,pan_deg,tilt_deg\n", b"#"]
+
+
 if __name__ == "__main__":
-    _harness.main(TestOneInput, seeds)
+    _harness.main(TestOneInput, seeds, dictionary())

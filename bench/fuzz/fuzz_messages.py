@@ -2,10 +2,10 @@
 web page) sends them, and what the control step then does with the accepted ones.
 
 Target: each line decoded as :mod:`bridge.frontend.control_socket` decodes it (``json.loads`` of the
-bytes; ``ValueError`` and ``UnicodeDecodeError`` are answered ``not a JSON line``), then
-:func:`bridge.daemon.messages.parse_message` against the default rig's parameters (or a rig with a roll
-joint), then the events of every accepted message through :func:`bridge.control.step.step` on a started
-state, tick after tick, as the daemon's loop runs them.
+bytes; a ``ValueError``, ``UnicodeDecodeError`` or ``RecursionError`` is answered ``not a JSON line``),
+then :func:`bridge.daemon.messages.parse_message` against the default rig's parameters (or a rig with a
+roll joint), then the events of every accepted message through :func:`bridge.control.step.step` on a
+started state, tick after tick, as the daemon's loop runs them.
 
 Input: byte 0 selects the rig and the form of the rest: up to 16 lines as they are (a session on one
 connection: a ``ball`` down then moves, a mapping switch, a goto...), or an edit script for
@@ -13,10 +13,10 @@ connection: a ``ball`` down then moves, a mapping switch, a goto...), or an edit
 ``docs/control-socket.md`` with values from a list of edge cases (wrong types, NaN and infinities, huge
 and tiny numbers, huge integers, odd strings), since byte mutation rarely turns ``200`` into ``1e308``.
 
-Accepted: the JSON decoder's ``ValueError``/``UnicodeDecodeError`` (what the socket catches) and
-:class:`MessageError` (the socket's ``{"ok": false, "error": ...}``), as documented. A finding is any
-other exception (in the parser, or in the step: the loop would die of it), an error of more than one
-line, or a command outside the joint limits, not finite, or a goto quaternion that is not a unit one.
+Accepted: the JSON decoder's errors the socket catches, and :class:`MessageError` (the socket's
+``{"ok": false, "error": ...}``), as documented. A finding is any other exception (in the parser, or in
+the step: the loop would die of it), an error of more than one line, or a command outside the joint
+limits, not finite, or a goto quaternion that is not a unit one.
 """
 
 from __future__ import annotations
@@ -105,7 +105,7 @@ def TestOneInput(data: bytes) -> None:
         if line.strip():
             try:
                 messages.append(json.loads(line))  # as the control socket decodes a line
-            except (ValueError, UnicodeDecodeError):
+            except (ValueError, UnicodeDecodeError, RecursionError):
                 continue
     for msg in messages:
         try:
@@ -154,5 +154,10 @@ def seeds() -> list[bytes]:
     return out
 
 
+def dictionary() -> list[bytes]:
+    names = [f'"{n}"'.encode() for n in (*COMMANDS, *_FIELDS, "slerp", "nlerp", "squad")]
+    return [*_harness.JSON_TOKENS, *names]
+
+
 if __name__ == "__main__":
-    _harness.main(TestOneInput, seeds)
+    _harness.main(TestOneInput, seeds, dictionary())
