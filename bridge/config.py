@@ -144,6 +144,10 @@ def _check_direction(d: int) -> str | None:
     return None if d in (1, -1) else f"must be 1 or -1, got {d}"
 
 
+def _check_port(port: str) -> str | None:
+    return None if port else "must not be empty (a serial device such as /dev/ttyUSB0)"
+
+
 def _check_socket_mode(mode: int) -> str | None:
     if mode & 0o007:
         return f"{mode:#o} gives other users access; the control socket is for its owner and group only"
@@ -157,7 +161,9 @@ def _check_socket_mode(mode: int) -> str | None:
 class BusConfig:
     """``[bus]``: the serial bus the servos are on."""
 
-    port: str = _f("/tmp/dxl0", "serial device or pyserial URL (spy://..., rfc2217://...) of the bus")
+    port: str = _f(
+        "/tmp/dxl0", "serial device or pyserial URL (spy://..., rfc2217://...) of the bus", check=_check_port
+    )
     baud: int = _f(
         1_000_000,
         "bit rate of the bus (the servos' Baud Rate must match)",

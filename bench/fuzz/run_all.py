@@ -34,6 +34,7 @@ HARNESSES = (
     "config",
     "keyframes",
     "messages",
+    "recording",
 )
 #: Longest input per harness (libFuzzer's -max_len): a packet stream, a descriptor, a file, a session.
 MAX_LEN = {
@@ -46,6 +47,7 @@ MAX_LEN = {
     "config": 16384,
     "keyframes": 16384,
     "messages": 8192,
+    "recording": 16384,
 }
 _DONE = re.compile(r"#(\d+)\s+DONE\s+cov: (\d+) ft: (\d+) corp: (\d+)/(\S+) .*?exec/s: (\d+) rss: (\d+)Mb")
 _STAT = re.compile(r"stat::(\w+):\s+(\d+)")

@@ -111,7 +111,7 @@ def decode_json(payload: bytes) -> Any:
         raise ProtocolError(f"payload of {len(payload)} bytes is larger than {MAX_PAYLOAD}")
     try:
         return json.loads(payload)
-    except (ValueError, UnicodeDecodeError) as exc:
+    except (ValueError, UnicodeDecodeError, RecursionError) as exc:  # RecursionError: nested too deep
         raise ProtocolError(f"not JSON: {exc}") from None
 
 

@@ -22,7 +22,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import TYPE_CHECKING
 
-from bridge.config import RemoteConfig
+from bridge.config import MAX_CONFIG_BYTES, RemoteConfig
 from bridge.errors import DeviceError, InputError
 
 if TYPE_CHECKING:
@@ -94,6 +94,10 @@ def session_config(rcfg: RemoteConfig, *, what: str = "remote") -> zenoh.Config:
         path = Path(rcfg.zenoh_config).expanduser()
         if not path.is_file():
             raise InputError(f"{what}.zenoh_config: {rcfg.zenoh_config}: no such file")
+        if path.stat().st_size > MAX_CONFIG_BYTES:  # Zenoh would read it whole
+            raise InputError(
+                f"{what}.zenoh_config: {rcfg.zenoh_config}: larger than {MAX_CONFIG_BYTES} bytes"
+            )
         try:
             zc: zenoh.Config = z.Config.from_file(str(path))
         except z.ZError as exc:

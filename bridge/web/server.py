@@ -368,7 +368,7 @@ class WebConsole:
             return False
         hello: Any = None
         if msg.type == WSMsgType.TEXT:
-            with contextlib.suppress(ValueError):
+            with contextlib.suppress(ValueError, RecursionError):  # RecursionError: nested too deep
                 hello = json.loads(msg.data)
         if not isinstance(hello, dict) or hello.get("cmd") != "hello":
             if not ws.closed:
@@ -410,7 +410,7 @@ class WebConsole:
         self.stats.messages += 1
         try:
             msg = json.loads(text)
-        except ValueError as exc:
+        except (ValueError, RecursionError) as exc:  # RecursionError: nested too deep
             self._queue(page, {"type": "reply", "ok": False, "error": f"not JSON: {exc}"})
             return
         ident = msg.get("id") if isinstance(msg, dict) else None

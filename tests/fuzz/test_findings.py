@@ -7,19 +7,29 @@ next stage could not use.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
+import threading
+from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 
+from bridge.clock import SystemClock
 from bridge.config import Config, parse_config
 from bridge.control.events import Present
 from bridge.control.params import params_from_config
 from bridge.control.step import initial_state, step
+from bridge.daemon.inputs import ThreadedInput
+from bridge.daemon.loop import Daemon
 from bridge.daemon.messages import MAX_BALL, MessageError, parse_message
 from bridge.errors import InputError
+from bridge.frontend.control_socket import ControlSocketServer
+from bridge.frontend.ctl_client import CtlClient
 from bridge.hid.layout import parse_pointer_layout
 from bridge.keyframes import parse_keyframes
+from bridge.servo.fake import FakeServoBus
 
 PARAMS = params_from_config(Config())
 
@@ -174,3 +184,149 @@ def test_a_ball_drag_at_the_bound_keeps_the_step_finite() -> None:
             state, cmd = step(state, events, now, PARAMS)
             assert cmd.goals is not None and all(math.isfinite(g) for g in cmd.goals), (mode, cmd)
             assert PARAMS.limits.contains(state.target), (mode, state.target)
+
+
+# -- JSON nested deeper than Python's json recurses (fuzz_messages, fuzz_keyframes) ---------------------
+
+DEEP = "[" * 60_000  # under the 64 KiB line and message limits
+
+
+def test_remote_payload_nested_too_deep_is_a_protocol_error() -> None:
+    from bridge.remote.protocol import ProtocolError, decode_json
+
+    with pytest.raises(ProtocolError, match="not JSON: maximum recursion depth exceeded"):
+        decode_json(DEEP.encode())
+
+
+def test_control_socket_line_nested_too_deep_is_answered(tmp_path: Path) -> None:
+    # The client's thread died of the RecursionError: no reply, a traceback in the daemon's log.
+    with _socket_daemon(tmp_path) as path, CtlClient(path) as c:
+        c._sock.sendall(DEEP.encode() + b"\n")
+        assert c._line()["error"].startswith("not a JSON line: maximum recursion depth exceeded")
+        assert c.request({"cmd": "state"})["ok"]  # the connection still serves
+
+
+def test_web_message_nested_too_deep_is_answered() -> None:
+    pytest.importorskip("aiohttp")
+    import asyncio
+
+    import aiohttp
+
+    from bridge.web.server import WebConsole
+
+    async def scenario(port: int) -> None:
+        async with aiohttp.ClientSession() as s, s.ws_connect(f"http://127.0.0.1:{port}/ws") as ws:
+            await ws.send_str(DEEP)  # as the hello: refused as no hello, not a dead handler
+            reply = json.loads((await ws.receive(timeout=5.0)).data)
+            assert reply["ok"] is False and "hello" in reply["error"]
+        async with aiohttp.ClientSession() as s, s.ws_connect(f"http://127.0.0.1:{port}/ws") as ws:
+            await ws.send_json({"cmd": "hello"})
+            while json.loads((await ws.receive(timeout=5.0)).data).get("type") != "hello":
+                pass
+            await ws.send_str(DEEP)
+            while True:
+                reply = json.loads((await ws.receive(timeout=5.0)).data)
+                if reply.get("type") == "reply":
+                    break
+            assert reply["ok"] is False and reply["error"].startswith("not JSON: maximum recursion depth")
+
+    with _in_process_daemon() as daemon:
+        console = WebConsole(daemon, "127.0.0.1", 0)
+        console.start()
+        try:
+            asyncio.run(scenario(console.port))
+        finally:
+            console.close()
+
+
+@contextlib.contextmanager
+def _in_process_daemon() -> Iterator[Daemon]:
+    cfg = Config()
+    clock = SystemClock()
+    daemon = Daemon(cfg, FakeServoBus(cfg.joints, clock), ThreadedInput(None), clock)
+    daemon.open()
+    loop = threading.Thread(target=daemon.run, name="loop", daemon=True)
+    loop.start()
+    try:
+        yield daemon
+    finally:
+        daemon.request_stop("test")
+        loop.join(5.0)
+
+
+@contextlib.contextmanager
+def _socket_daemon(tmp_path: Path) -> Iterator[Path]:
+    with _in_process_daemon() as daemon:
+        path = tmp_path / "ctl.sock"
+        server = ControlSocketServer(path, daemon.inbox, daemon.hub, mode=0o660)
+        server.start()
+        try:
+            yield path
+        finally:
+            server.close()
+
+
+# -- the simulators' files (fuzz_recording; review) ------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "line",
+    ["E: 0.1" + "0" * 400 + " 1 00", "E: 1" + "0" * 5000 + ".0 1 00"],
+    ids=["usec-beyond-float", "sec-of-5001-digits"],
+)
+def test_recording_timestamps_python_cannot_hold(line: str) -> None:
+    from firmware_sim.errors import SimInputError
+    from firmware_sim.trackball.recording import parse_recording
+
+    with pytest.raises(SimInputError, match=r"^r\.hid:1: E: timestamp .* is later than 86400 s"):
+        parse_recording(line + "\n", "r.hid")
+
+
+@pytest.mark.parametrize(
+    ("line", "message"),
+    [
+        (DEEP, "m.jsonl:1: not JSON: arrays or objects nested too deeply"),
+        ('{"t": 1' + "0" * 5000 + "}", "m.jsonl:1: not JSON: Exceeds the limit (4300 digits)"),
+    ],
+    ids=["nested", "int-of-5001-digits"],
+)
+def test_motion_script_json_python_cannot_hold(line: str, message: str) -> None:
+    from firmware_sim.errors import SimInputError
+    from firmware_sim.trackball.motion import parse_motion
+
+    with pytest.raises(SimInputError) as info:
+        parse_motion(line + "\n", "m.jsonl")
+    assert str(info.value).startswith(message)
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        (DEEP.encode(), "not JSON: arrays or objects nested too deeply"),
+        (b"\xff\xfe{}", "not JSON: 'utf-8' codec can't decode byte 0xff"),
+        (b" " * ((1 << 20) + 1), "larger than 1024 KiB, not a state file"),
+    ],
+    ids=["nested", "not-utf8", "too-large"],
+)
+def test_simulator_state_file_is_bounded_and_checked(tmp_path: Path, content: bytes, message: str) -> None:
+    from firmware_sim.dxl.state import EepromStore
+    from firmware_sim.errors import SimInputError
+
+    path = tmp_path / "state.json"
+    path.write_bytes(content)
+    with pytest.raises(SimInputError) as info:
+        EepromStore(path, {1: "XL430-W250"}).read()
+    assert message in str(info.value) and str(info.value).startswith(str(path))
+
+
+def test_zenoh_config_file_is_bounded(tmp_path: Path) -> None:
+    pytest.importorskip("zenoh")
+    import dataclasses
+
+    from bridge.remote.session import session_config
+
+    big = tmp_path / "zenoh.json5"
+    big.write_bytes(b" " * ((1 << 20) + 1))
+    rcfg = dataclasses.replace(Config().remote, zenoh_config=str(big))
+    with pytest.raises(InputError, match=rf"^remote.zenoh_config: {big}: larger than 1048576 bytes$"):
+        session_config(rcfg)

@@ -27,6 +27,8 @@ log = logging.getLogger(__name__)
 
 FORMAT = "firmware-sim-dxl-eeprom"
 VERSION = 1
+#: A state file larger than this is refused unread (253 servos' 64-byte EEPROM images are ~40 KB).
+MAX_STATE_BYTES = 1 << 20
 
 
 class EepromHolder(Protocol):
@@ -49,15 +51,20 @@ class EepromStore:
         if not self.path.parent.is_dir():
             raise SimInputError(f"{self.path}: directory {self.path.parent} does not exist")
         try:
-            text = self.path.read_text(encoding="utf-8")
+            with self.path.open("rb") as fh:
+                raw = fh.read(MAX_STATE_BYTES + 1)  # bounded: a huge file is refused, not read whole
         except FileNotFoundError:
             return {}
         except OSError as exc:
             raise SimInputError(f"{self.path}: cannot read the state file: {exc.strerror}") from exc
+        if len(raw) > MAX_STATE_BYTES:
+            raise SimInputError(f"{self.path}: larger than {MAX_STATE_BYTES // 1024} KiB, not a state file")
         try:
-            doc = json.loads(text)
-        except ValueError as exc:
+            doc = json.loads(raw.decode("utf-8"))
+        except ValueError as exc:  # UnicodeDecodeError and JSONDecodeError are ValueErrors
             raise SimInputError(f"{self.path}:{getattr(exc, 'lineno', 1)}: not JSON: {exc}") from None
+        except RecursionError:
+            raise SimInputError(f"{self.path}: not JSON: arrays or objects nested too deeply") from None
         if not isinstance(doc, dict) or doc.get("format") != FORMAT:
             raise SimInputError(f"{self.path}: format: not a {FORMAT} file")
         if doc.get("version") != VERSION:

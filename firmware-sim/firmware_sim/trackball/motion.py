@@ -104,6 +104,10 @@ def parse_motion(text: str, name: str) -> list[ScriptLine]:
             obj = json.loads(stripped)
         except json.JSONDecodeError as exc:
             raise SimInputError(f"{where}: not JSON: {exc.msg}") from None
+        except ValueError as exc:  # json's int() of an integer longer than Python converts (4300 digits)
+            raise SimInputError(f"{where}: not JSON: {str(exc).split(';')[0]}") from None
+        except RecursionError:  # json recurses once per nested array or object
+            raise SimInputError(f"{where}: not JSON: arrays or objects nested too deeply") from None
         if not isinstance(obj, dict):
             raise SimInputError(f"{where}: expected a JSON object")
         unknown = sorted(set(obj) - _ALLOWED)

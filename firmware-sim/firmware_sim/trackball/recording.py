@@ -12,6 +12,7 @@ Only single-device recordings are read (a ``D: 1`` line is an error naming it).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -100,7 +101,10 @@ def parse_recording(text: str, name: str) -> Recording:
             sec, dot, usec = stamp.partition(".")
             if not (dot and sec.isascii() and sec.isdigit() and usec.isascii() and usec.isdigit()):
                 raise SimInputError(f"{where}: E: timestamp {stamp!r} is not sec.usec")
-            t = int(sec) + int(usec) / 1_000_000
+            try:
+                t = int(sec) + int(usec) / 1_000_000
+            except (ValueError, OverflowError):  # thousands of digits: int() or the float refuses them
+                t = math.inf
             if t > MAX_SCRIPT_SECONDS:
                 raise SimInputError(
                     f"{where}: E: timestamp {stamp} is later than {MAX_SCRIPT_SECONDS} s (one day)"
