@@ -121,11 +121,11 @@ def _run(args: argparse.Namespace) -> int:
         )
         status = _StatusLine(op, client)
         stack.callback(status.stop)
-        if steer:
-            print(f"bridge operate: steering {', '.join(steer)} as {client}", file=sys.stderr)
-        if watch:
-            print(f"bridge operate: watching {', '.join(watch)}", file=sys.stderr)
         with _stop_on_signals(stop) as signals:
+            if steer:
+                print(f"bridge operate: steering {', '.join(steer)} as {client}", file=sys.stderr)
+            if watch:
+                print(f"bridge operate: watching {', '.join(watch)}", file=sys.stderr)
             run_operator(
                 op,
                 source,
