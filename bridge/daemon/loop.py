@@ -130,6 +130,9 @@ class LoopStats:
             "cpu_share": cpu / wall,
             "writes": self.writes,
             "limit_violations": self.limit_violations,
+            "messages": self.messages,
+            "bad_messages": self.bad_messages,
+            "refused_steering": self.refused_steering,
         }
 
 
