@@ -1,10 +1,11 @@
 """``bridge run --remote KEY [--zenoh-listen ENDPOINT]... [--zenoh-connect ENDPOINT]... [--zenoh-config
 FILE]``: the daemon also served over Zenoh (:mod:`bridge.remote.gimbal`).
 
-Registered on ``bridge run``'s extension points (:data:`bridge.cli.run.OPTION_HOOKS`,
-:data:`bridge.cli.run.SERVICE_HOOKS`). Remote operation is off unless ``--remote`` or ``remote.key`` is
-given; then, without ``--hid``, no trackball is opened on the gimbal's machine. Everything is checked
-before a device opens (a bad key, endpoint or Zenoh file, or Zenoh missing: exit 2).
+Listed in ``bridge run``'s services (:data:`bridge.cli.run.OPTION_HOOKS`,
+:data:`bridge.cli.run.SERVICE_HOOKS`; :mod:`bridge.cli._services`). Remote operation is off unless
+``--remote`` or ``remote.key`` is given; then, without ``--hid``, no trackball is opened on the gimbal's
+machine. Everything is checked before a device opens (a bad key, endpoint or Zenoh file, or Zenoh
+missing: exit 2).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from typing import TYPE_CHECKING, Any
 from bridge.errors import InputError
 
 from ._remote import add_zenoh_args, remote_config, rig_key
-from .run import OPTION_HOOKS, SERVICE_HOOKS, Extension
+from ._services import Extension
 
 if TYPE_CHECKING:
     from bridge.daemon.loop import Daemon
@@ -68,7 +69,3 @@ def remote_service(args: argparse.Namespace, cfg: Any) -> Extension | None:
             )
 
     return start
-
-
-OPTION_HOOKS.append(add_run_options)
-SERVICE_HOOKS.append(remote_service)

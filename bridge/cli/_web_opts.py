@@ -1,12 +1,12 @@
 """``bridge run --web [HOST:]PORT``: the option and the service hook that start the web console
 (:mod:`bridge.web.server`).
 
-Registered on ``bridge run``'s extension points (:data:`bridge.cli.run.OPTION_HOOKS`,
-:data:`bridge.cli.run.SERVICE_HOOKS`); light, so ``bridge --help`` never imports aiohttp. The service
-hook checks ``--web`` (or ``web.bind``) and that aiohttp is installed before any device opens (a bad
-value or no aiohttp: exit 2, naming the fix); the extension it returns starts the server once the daemon
-is set up, prints where it is (and its token) on stderr, and registers its shutdown on the run's exit
-stack.
+Listed in ``bridge run``'s services (:data:`bridge.cli.run.OPTION_HOOKS`,
+:data:`bridge.cli.run.SERVICE_HOOKS`; :mod:`bridge.cli._services`); light, so ``bridge --help`` never
+imports aiohttp. The service hook checks ``--web`` (or ``web.bind``) and that aiohttp is installed
+before any device opens (a bad value or no aiohttp: exit 2, naming the fix); the extension it returns
+starts the server once the daemon is set up, prints where it is (and its token) on stderr, and registers
+its shutdown on the run's exit stack.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 from bridge.config import parse_bind
 from bridge.errors import DeviceError, InputError
 
-from . import run
+from ._services import Extension
 
 if TYPE_CHECKING:
     from bridge.config import Config
@@ -44,7 +44,7 @@ def add_options(p: argparse.ArgumentParser) -> None:
     )
 
 
-def service(args: argparse.Namespace, cfg: Config) -> run.Extension | None:
+def service(args: argparse.Namespace, cfg: Config) -> Extension | None:
     text = getattr(args, "web", None)
     where = "--web"
     if text is None:
@@ -80,13 +80,3 @@ def service(args: argparse.Namespace, cfg: Config) -> run.Extension | None:
         print(f"bridge run: web console at {console.url}", file=sys.stderr, flush=True)
 
     return start
-
-
-def _register() -> None:
-    if add_options not in run.OPTION_HOOKS:
-        run.OPTION_HOOKS.append(add_options)
-    if service not in run.SERVICE_HOOKS:
-        run.SERVICE_HOOKS.append(service)
-
-
-_register()

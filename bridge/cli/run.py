@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 
 from bridge.errors import DeviceError, InputError
 
+from . import _remote_opts, _web_opts
 from ._one_line import add_parser
 from ._paths import atomic_output, check_output_path
 from ._rig import (
@@ -37,9 +38,10 @@ from ._rig import (
     tick_tolerance,
     write_summary,
 )
+from ._services import Extension, OptionHook, ServiceHook
 
 if TYPE_CHECKING:
-    from bridge.daemon.loop import Daemon, TickInfo
+    from bridge.daemon.loop import TickInfo
 
 log = logging.getLogger(__name__)
 
@@ -75,14 +77,10 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
     p.set_defaults(func=_run, fast_exit=True)
 
 
-#: Services beside the loop (remote operation, the web console). An option hook adds a service's
-#: command-line options to ``bridge run``; a service hook looks at the parsed arguments and the config
-#: (raising InputError for bad ones, before any device opens) and returns an :data:`Extension` or None.
-#: An extension is called once the daemon is set up, starts its threads, and registers its cleanup
-#: on the stack (closed before the devices are).
-Extension = Callable[["Daemon", contextlib.ExitStack], None]
-OPTION_HOOKS: list[Callable[[argparse.ArgumentParser], None]] = []
-SERVICE_HOOKS: list[Callable[[argparse.Namespace, Any], Extension | None]] = []
+#: The services beside the loop (``_services``: remote operation, the web console): their option hooks
+#: add options to ``bridge run``, their service hooks return what to start once the daemon is set up.
+OPTION_HOOKS: list[OptionHook] = [_remote_opts.add_run_options, _web_opts.add_options]
+SERVICE_HOOKS: list[ServiceHook] = [_remote_opts.remote_service, _web_opts.service]
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -204,7 +202,3 @@ def run_daemon(
         write_summary(summary, result)
         log.info("stopped (%s): %d ticks, %.1f Hz", result["stop"], result["ticks"], result["rate_hz"])
     return 0
-
-
-import bridge.cli._remote_opts  # noqa: E402  (registers bridge run --remote; imports no zenoh)
-import bridge.cli._web_opts  # noqa: E402, F401  (registers bridge run --web; imports no aiohttp)
