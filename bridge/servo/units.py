@@ -349,7 +349,7 @@ def parse_value(item: Item, text: str, table: ModelTable) -> int:
                 value = float(number)
             except ValueError:
                 raise ValueError(f"{text!r} is not a number of {unit}") from None
-            if not math.isfinite(value):
+            if not math.isfinite(value) or not math.isfinite(value / factor):  # 1e308rpm: inf raw units
                 raise ValueError(f"{text!r} is not a finite number")
             return round(value / factor)
         raise ValueError(f"{text!r} is not an integer or a number of {unit} (e.g. 10{unit})")
