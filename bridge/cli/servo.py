@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import sys
 import time
 from typing import TYPE_CHECKING, Any
@@ -37,6 +38,8 @@ if TYPE_CHECKING:
 #: How long a servo may take to answer again after a reboot, a factory reset or a baud change.
 ANSWER_WAIT_S = 2.0
 _KEEP = {"id-baud": 0x02, "id": 0x01, "none": 0xFF}
+
+log = logging.getLogger(__name__)
 
 
 def register(sub: argparse._SubParsersAction[Any]) -> None:
@@ -302,7 +305,7 @@ def _set_id(args: argparse.Namespace, link: DxlLink, table: ModelTable) -> int:
         raise InputError(f"NEW: ID {new} is already taken on this bus ({with_article(model_name(other))})")
     item = table.item("ID")
     _torque_off_for_eeprom(args, link, table, "the ID")
-    link.write_item(sid, item, new)
+    _write_then_verify(link, sid, item, new)
     if _wait_for(link, new) is None:
         raise DeviceError(f"ID {sid} -> {new}: no servo answers as ID {new}")
     old = link.ping(sid)
@@ -310,6 +313,20 @@ def _set_id(args: argparse.Namespace, link: DxlLink, table: ModelTable) -> int:
         raise DeviceError(f"ID {sid} -> {new}: ID {new} answers, but so does ID {sid} still")
     print(f"ID {sid} -> {new}: verified (ID {new} answers, ID {sid} does not)")
     return 0
+
+
+def _write_then_verify(link: DxlLink, sid: int, item: Item, value: int) -> None:
+    """Write an ID or baud change once (never again: a retry would go to the old setting); a lost reply
+    is no error here, since the ping at the new setting that follows decides."""
+    from bridge.servo.errors import NoReplyError
+
+    retries, link.retries = link.retries, 0
+    try:
+        link.write_item(sid, item, value)
+    except NoReplyError:
+        log.info("ID %d: no status to the %s write; verifying at the new setting", sid, item.name)
+    finally:
+        link.retries = retries
 
 
 def _set_baud(args: argparse.Namespace, cfg: Config, link: DxlLink, table: ModelTable) -> int:
@@ -329,7 +346,7 @@ def _set_baud(args: argparse.Namespace, cfg: Config, link: DxlLink, table: Model
         print(f"ID {sid}: already at {new_baud} bit/s; nothing written")
         return 0
     _torque_off_for_eeprom(args, link, table, "the baud")
-    link.write_item(sid, item, index)
+    _write_then_verify(link, sid, item, index)
     link.port.set_baud(new_baud)
     if _wait_for(link, sid) is None:
         raise DeviceError(f"ID {sid}: {old_baud} -> {new_baud} bit/s: no answer at {new_baud} bit/s")

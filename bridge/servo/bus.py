@@ -56,6 +56,7 @@ Present = tuple[tuple[int, ...], tuple[int, ...] | None]
 log = logging.getLogger(__name__)
 
 RECONNECT_FIRST_S = 0.05
+SETUP_ATTEMPTS = 3  # a setup transaction that gets no (or a corrupt) reply is retried this often
 #: How long a rebooted servo may take to answer again.
 REBOOT_WAIT_S = 2.0
 _GOAL_POSITION = 116
@@ -334,18 +335,25 @@ class DxlBus:
         port = BusPort(cfg.port, cfg.baud, usb_latency_s=cfg.usb_latency_ms / 1000.0, slack_s=self._slack)
         port.open()
         link = DxlLink(port, self._protocol)
-        try:
-            check_models(link, self._joints)
-            reports = [configure(link, j, cfg) for j in self._joints]
-            port.return_delay_s = cfg.return_delay_us * 1e-6
-            if self._protocol == 2 and cfg.watchdog_ms:
-                self._watchdog_on(link, self._ids)
-        except TransactionError as exc:
-            port.close()
-            raise ServoBusError(f"{cfg.port}: setup failed: {exc}") from None
-        except ServoBusError:
-            port.close()
-            raise
+        for attempt in range(1, SETUP_ATTEMPTS + 1):
+            try:
+                check_models(link, self._joints)
+                reports = [configure(link, j, cfg) for j in self._joints]
+                port.return_delay_s = cfg.return_delay_us * 1e-6
+                if self._protocol == 2 and cfg.watchdog_ms:
+                    self._watchdog_on(link, self._ids)
+                break
+            except TransactionError as exc:
+                # A lost or corrupt reply (a busy bus, a late simulator): setup is idempotent (it reads,
+                # then writes only what differs), so it is run again; a servo that is not there fails
+                # every attempt.
+                if attempt == SETUP_ATTEMPTS:
+                    port.close()
+                    raise ServoBusError(f"{cfg.port}: setup failed: {exc}") from None
+                log.info("%s: setup attempt %d failed (%s); again", cfg.port, attempt, exc)
+            except ServoBusError:
+                port.close()
+                raise
         self._link = link
         self._connected = True
         self.setup_reports = tuple(reports)

@@ -48,6 +48,9 @@ class DxlLink:
         self.port = port
         self.protocol = protocol
         self.packet: Any = dynamixel_sdk.PacketHandler(float(protocol))
+        #: further tries of a read or write whose reply was lost or corrupt (both are idempotent)
+        self.retries = 2
+        self.retried = 0
         #: the last status error byte each ID sent through the SDK (Alert bit / hardware bits included)
         self.alerts: dict[int, int] = {}
 
@@ -86,9 +89,19 @@ class DxlLink:
         self._check(comm, error, servo_id, "Ping")
         return int(model)
 
+    def _with_retries(self, call: Callable[..., Any], *args: Any) -> Any:
+        """An idempotent SDK transaction, tried again (``retries``) when its reply was lost or corrupt."""
+        result = self._sdk(call, *args)
+        for _ in range(self.retries):
+            if _comm(result) not in (_TIMEOUT, _CORRUPT):
+                break
+            self.retried += 1
+            result = self._sdk(call, *args)
+        return result
+
     def read(self, servo_id: int, address: int, length: int) -> bytes:
         """``length`` bytes from ``address``."""
-        data, comm, error = self._sdk(self.packet.readTxRx, servo_id, address, length)
+        data, comm, error = self._with_retries(self.packet.readTxRx, servo_id, address, length)
         self._check(comm, error, servo_id, f"a Read of {length} bytes at {address}")
         if len(data) != length:
             raise CorruptReplyError(f"ID {servo_id} sent {len(data)} bytes for a Read of {length}")
@@ -99,7 +112,7 @@ class DxlLink:
         return int.from_bytes(data, "little", signed=item.signed)
 
     def write(self, servo_id: int, address: int, data: bytes, what: str = "") -> None:
-        comm, error = self._sdk(self.packet.writeTxRx, servo_id, address, len(data), list(data))
+        comm, error = self._with_retries(self.packet.writeTxRx, servo_id, address, len(data), list(data))
         self._check(comm, error, servo_id, what or f"a Write of {len(data)} bytes at {address}")
 
     def write_item(self, servo_id: int, item: Item, value: int) -> None:

@@ -238,7 +238,8 @@ def decode_status(packet: bytes) -> Status:
         raise PacketError("status packet: no error byte")
     if packet[7] != STATUS_INSTRUCTION:
         raise PacketError(f"status packet: instruction byte is 0x{packet[7]:02x}, not 0x55")
-    return Status(packet[4], packet[8], unstuff(packet[9:-2]))
+    body = unstuff(packet[7:-2])  # stuffing runs from the instruction byte on: it can span ERR
+    return Status(packet[4], body[1], body[2:])
 
 
 class StatusStream:
@@ -284,7 +285,8 @@ class StatusStream:
                 pos = start + 1
                 continue
             if buf[start + 7] == STATUS_INSTRUCTION:
-                out.append(Status(servo_id, buf[start + 8], unstuff(bytes(buf[start + 9 : end - 2]))))
+                body = unstuff(bytes(buf[start + 7 : end - 2]))  # stuffing can span the error byte
+                out.append(Status(servo_id, body[1], body[2:]))
             pos = end
 
 

@@ -96,11 +96,19 @@ def make_joints(joints: Sequence[JointConfig]) -> list[Joint]:
     return out
 
 
+PING_ATTEMPTS = 3  # a servo is missing only when this many pings in a row get no reply
+
+
 def check_models(link: DxlLink, joints: Sequence[Joint]) -> None:
-    """Ping every joint's ID and check its model number; nothing is written."""
+    """Ping every joint's ID and check its model number; nothing is written. A lost reply is pinged again
+    (``PING_ATTEMPTS``): a busy bus is not a missing servo."""
     port = link.port
     for j in joints:
-        number = link.ping(j.servo_id)
+        number = None
+        for _ in range(PING_ATTEMPTS):
+            number = link.ping(j.servo_id)
+            if number is not None:
+                break
         if number is None:
             raise ServoBusError(
                 f"{j.label}: no reply from ID {j.servo_id} at {port.baudrate} bit/s on {port.port_name}"

@@ -137,3 +137,15 @@ def test_extended_position_joint_and_servo_profile(start_sim: SimFactory) -> Non
     with Probe(sim) as p:
         assert p.get(1, "Goal Position") == 2048 + round(400 * 4096 / 360)
     bus.close()
+
+
+def test_setup_is_retried_when_replies_are_lost(start_sim: SimFactory) -> None:
+    sim = start_sim()
+    sim.ctl(cmd="drop_rate", value=0.1)  # seeded: the same replies are lost on every run
+    bus = DxlBus.from_config(rig(sim.path))
+    reading = bus.open()
+    assert reading.positions == (0.0, 0.0)
+    bus.close()
+    sim.ctl(cmd="drop_rate", value=1.0)  # every reply lost: a missing rig fails, after its attempts
+    with pytest.raises(ServoBusError, match=r"joints\[0\] \(pan\): no reply from ID 1 at 1000000 bit/s"):
+        DxlBus.from_config(rig(sim.path)).open()

@@ -228,3 +228,11 @@ def test_bad_ids_and_error_descriptions() -> None:
     assert describe_error(0) == "no error"
     with pytest.raises(PacketError, match="CRC"):
         decode_status(encode_status(1, 0)[:-1] + b"\x00")
+
+
+def test_stuffing_that_spans_the_error_byte_is_removed() -> None:
+    # ERR 0xFF then params FF FD: "FF FF FD" starts at ERR, so the sender stuffs an FD after it
+    packet = encode_status(3, 0xFF, b"\xff\xfd")
+    assert b"\xff\xff\xfd\xfd" in packet[7:]
+    assert decode_status(packet) == Status(3, 0xFF, b"\xff\xfd")
+    assert StatusStream().feed(packet) == [Status(3, 0xFF, b"\xff\xfd")]
