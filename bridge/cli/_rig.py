@@ -31,6 +31,7 @@ log = logging.getLogger(__name__)
 __all__ = [
     "add_rig_args",
     "handle_signals",
+    "int_arg",
     "load_rig_config",
     "make_bus",
     "make_hid",
@@ -51,22 +52,26 @@ def positive_float(text: str) -> float:
     return value
 
 
-def _baud(text: str) -> int:
+def int_arg(text: str) -> int:
+    """An integer argument (decimal, or 0x hex): argparse reports a bad one in one line."""
     try:
-        value = int(text)
+        return int(text, 0)
     except ValueError:
         raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    return value
 
 
 def add_rig_args(p: argparse._ActionsContainer) -> None:
+    """``--config FILE`` and the overrides ``--port PATH`` / ``--baud N``: every command that talks to
+    servos takes them (the config is checked before any port is opened)."""
     p.add_argument(
         "--config",
         metavar="FILE",
         help="rig config (TOML; default: configs/default.toml of the checkout, else the built-in defaults)",
     )
-    p.add_argument("--port", metavar="PATH", help="serial port of the bus (overrides bus.port)")
-    p.add_argument("--baud", type=_baud, metavar="N", help="bit rate of the bus (overrides bus.baud)")
+    p.add_argument(
+        "--port", metavar="PATH", help="serial port or pyserial URL of the bus (overrides bus.port)"
+    )
+    p.add_argument("--baud", type=int_arg, metavar="N", help="bit rate of the bus (overrides bus.baud)")
 
 
 def load_rig_config(args: argparse.Namespace) -> Config:

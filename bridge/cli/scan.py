@@ -18,7 +18,7 @@ from typing import Any
 from bridge.errors import DeviceError, InputError
 
 from ._one_line import add_parser
-from ._servo_args import add_bus_args, load_bus_config
+from ._rig import add_rig_args, load_rig_config
 
 log = logging.getLogger(__name__)
 
@@ -30,7 +30,7 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
         help="find every servo on a bus: ID, model, firmware, baud",
         description="Find every servo on a bus and print its ID, model, model number, firmware and baud.",
     )
-    add_bus_args(p)
+    add_rig_args(p)
     p.add_argument("--all-bauds", action="store_true", help="try every baud the protocol's servos support")
     p.add_argument("--protocol", type=int, choices=(1, 2), help="Dynamixel protocol (default: bus.protocol)")
     p.add_argument(
@@ -53,7 +53,7 @@ def _run(args: argparse.Namespace) -> int:
 
     if args.all_bauds and args.baud is not None:
         raise InputError("--baud and --all-bauds: give one of them")
-    cfg = load_bus_config(args)
+    cfg = load_rig_config(args)
     protocol = args.protocol if args.protocol is not None else cfg.bus.protocol
 
     from bridge.servo.interface import ServoBusError

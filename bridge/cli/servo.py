@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING, Any
 from bridge.errors import DeviceError, InputError
 
 from ._one_line import add_parser
-from ._servo_args import add_bus_args, int_arg, load_bus_config
+from ._rig import add_rig_args, int_arg, load_rig_config
 
 if TYPE_CHECKING:
     from bridge.config import Config
@@ -50,7 +50,7 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
         description="Read and write one servo's control table by name, with units; reboot it, reset it, "
         "change its ID or baud (each change verified by a ping at the new setting).",
     )
-    add_bus_args(p)
+    add_rig_args(p)
     p.add_argument("--id", type=int_arg, required=True, metavar="ID", help="the servo's ID")
     acts = p.add_subparsers(dest="action", metavar="ACTION", required=True)
     info = add_parser(acts, "info", help="the whole control table with units")
@@ -76,7 +76,7 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
 
 def _run(args: argparse.Namespace) -> int:
 
-    cfg = load_bus_config(args)
+    cfg = load_rig_config(args)
     protocol = cfg.bus.protocol
     max_id = 252 if protocol == 2 else 253
     if not 0 <= args.id <= max_id:
