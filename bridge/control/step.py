@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 from bridge.control import mappings as mp
@@ -424,8 +424,33 @@ def _clone(state: State) -> State:
     return new
 
 
+def _quiet(state: State, events: Sequence[Event], params: Params) -> bool:
+    """At rest on the target, nothing timed pending, and only ordinary readings to take: the tick of an
+    idle gimbal, which :func:`step` answers without running the mappings and the follower."""
+    if not (
+        state.started
+        and not state.cursor.dragging
+        and state.velocity == _ZERO3
+        and state.command == state.target
+        and (state.input_ok or state.lost_handled or params.input_lost != "neutral")
+    ):
+        return False
+    for ev in events:
+        if type(ev) is not Present or ev.positions is None or ev.restarted or ev.faulted != state.faulted:
+            return False
+    return True
+
+
 def step(state: State, events: Iterable[Event], now: float, params: Params) -> tuple[State, Command]:
     """Consume ``events`` and advance to ``now`` (s): the new state and the command to write."""
+    events = events if isinstance(events, (list, tuple)) else list(events)
+    if _quiet(state, events, params):
+        s = _clone(state)
+        s.t = max(now, s.t)
+        for ev in events:
+            assert isinstance(ev, Present) and ev.positions is not None
+            s.present = _joints_of(ev.positions, params.axes, _ZERO3)
+        return s, Command(_goals(s.command, params.axes), s.target, s.command, s.velocity, False)
     s = _clone(state)
     dt = max(now - s.t, 0.0)
     s.t = max(now, s.t)

@@ -28,6 +28,11 @@ class Lease:
             self.holder = None
         return self.holder
 
+    def holder_at(self, now: float) -> str | None:
+        """The holder at ``now`` without changing anything (safe from another thread)."""
+        holder = self.holder
+        return holder if holder is not None and now < self.expires else None
+
     def steer(self, client: str, now: float) -> bool:
         """``client`` wants to steer: taken (free/expired), renewed (held by it), or refused."""
         holder = self.current(now)

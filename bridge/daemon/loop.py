@@ -158,6 +158,7 @@ class Daemon:
         self.inbox = driver.inbox
         self.clock = clock
         self.hub = hub if hub is not None else TelemetryHub()
+        self.hub.latest_fn = lambda: self.record(self.clock.monotonic())
         self.notifier = notifier if notifier is not None else Notifier()
         self.period = 1.0 / config.motion.rate_hz
         rate = telemetry_hz if telemetry_hz is not None else config.socket.telemetry_hz
@@ -430,8 +431,8 @@ class Daemon:
         self._since_tick.clear()
         for obs in self.tick_observers:
             obs(info)
-        if self._seq % self.telemetry_every == 0:
-            self.hub.publish(self.record(now))
+        if self._seq % self.telemetry_every == 0 and self.hub.subscribers:
+            self.hub.publish(self.record(now))  # nobody streams: hub.latest builds one when asked
 
     # -- telemetry ------------------------------------------------------------------------------------
     def status(self) -> dict[str, Any]:
@@ -450,7 +451,7 @@ class Daemon:
             "rate_hz": summary_rate if self.stats.ticks else 0.0,
             "overruns": self.stats.overruns,
             "presets": sorted(s.presets),
-            "controller": self.lease.current(self.clock.monotonic()),
+            "controller": self.lease.holder_at(self.clock.monotonic()),
         }
 
     def record(self, now: float) -> dict[str, Any]:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import threading
 from collections import deque
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from typing import Any
 
 from bridge.control.kinematics import Joints, quat_from_joints
@@ -112,7 +112,16 @@ class TelemetryHub:
     def __init__(self) -> None:
         self._subs: list[Subscription] = []
         self._lock = threading.Lock()
-        self.latest: dict[str, Any] | None = None
+        self._latest: dict[str, Any] | None = None
+        #: builds a record on demand (the daemon's), for ``latest`` when nobody streams
+        self.latest_fn: Callable[[], dict[str, Any]] | None = None
+
+    @property
+    def latest(self) -> dict[str, Any] | None:
+        """The newest record: the last one published while someone streams, else one built now."""
+        if self._subs or self.latest_fn is None:
+            return self._latest
+        return self.latest_fn()
 
     def subscribe(self, maxlen: int = 256) -> Subscription:
         sub = Subscription(self, maxlen)
@@ -130,7 +139,7 @@ class TelemetryHub:
         return len(self._subs)
 
     def publish(self, record: dict[str, Any]) -> None:
-        self.latest = record
+        self._latest = record
         with self._lock:
             subs = list(self._subs)
         for sub in subs:

@@ -366,3 +366,23 @@ def test_a_held_pointer_drag_does_not_end_on_idle() -> None:
     assert d.s.target[0] == pytest.approx(expected, abs=1e-12)
     d.send(Pointer("up"))
     assert not d.s.cursor.dragging
+
+
+def test_the_quiet_tick_is_the_general_step(monkeypatch: pytest.MonkeyPatch) -> None:
+    """At rest with only readings to take, step() skips the mappings and the follower: same result."""
+    import bridge.control.step as step_module
+
+    for start, events in [
+        ((0.3, 0.1), [Present((0.31, 0.1))]),
+        ((0.0, 0.0), [Present((0.0, 0.0)), Present((0.001, -0.002))]),
+        ((-1.0, 0.5), []),
+    ]:
+        d = Driver(params(), start=start)
+        d.idle(0.5)
+        assert step_module._quiet(d.s, events, d.p)
+        fast = step(d.s, events, d.t + 0.005, d.p)
+        monkeypatch.setattr(step_module, "_quiet", lambda *a: False)
+        general = step(d.s, events, d.t + 0.005, d.p)
+        monkeypatch.undo()
+        assert fast[1] == general[1]
+        assert dataclasses.asdict(fast[0]) == dataclasses.asdict(general[0])
