@@ -161,8 +161,30 @@ class Bus:
         self._ids = [x.id for x in self._all]
 
     def advance(self, now: float) -> None:
+        self._parser.expire(now)  # a packet torn at the end is dropped (and counted) without a next byte
         for s in self._all:
             s.advance(now)
+
+    def parser_stats(self, now: float | None = None) -> dict[str, int]:
+        """The Protocol 2.0 receiver's counters: ``torn_packets`` (dropped part-way after the 1.5 ms
+        byte-to-byte time), ``skipped_bytes`` (no part of a whole packet: noise, false starts, packets
+        whose CRC failed), ``crc_errors`` (instruction packets with a bad CRC), ``pending_bytes`` (held
+        now, waiting for the rest of a packet). A host that sends only whole packets leaves the first
+        three at 0, and ``pending_bytes`` at 0 between its packets. With ``now``, a partial packet
+        overdue by then is dropped (and counted) first."""
+        p = self._parser
+        if now is not None:
+            p.expire(now)
+        return {
+            "torn_packets": p.torn,
+            "skipped_bytes": p.skipped,
+            "crc_errors": p.crc_errors,
+            "pending_bytes": p.pending,
+        }
+
+    def reset_parser_stats(self) -> None:
+        p = self._parser
+        p.torn = p.skipped = p.crc_errors = 0
 
     # ----------------------------------------------------------------- packets
     def feed(self, data: bytes, now: float, host_baud: int | None = None) -> list[Reply]:

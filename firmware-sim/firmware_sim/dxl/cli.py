@@ -207,7 +207,7 @@ def _run(args: argparse.Namespace) -> int:
     server = BusServer(
         bus, link, wire_timing=args.wire_timing, default_baud=baud, faults=faults, seed=seed, clock=clock
     )
-    control = ControlChannel(control_path, server, ControlCommands(server, lambda: bus.servos))
+    control = ControlChannel(control_path, server, ControlCommands(server, lambda: bus.servos, parser=bus))
     if store is not None:
 
         def persist() -> None:

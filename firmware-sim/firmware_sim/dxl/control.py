@@ -42,6 +42,17 @@ class ServoControls(Protocol):
     def inject_hardware_error(self, bit: int, now: float | None = None) -> None: ...
     def set_input_voltage(self, raw: int, now: float | None = None) -> None: ...
     def set_temperature(self, celsius: int, now: float | None = None) -> None: ...
+    def advance(self, now: float) -> None: ...
+
+    @property
+    def mem(self) -> bytearray: ...
+
+
+class ParserStats(Protocol):
+    """The bus's packet-receiver counters (``firmware_sim.dxl.bus.Bus``), reported with ``state``."""
+
+    def parser_stats(self, now: float | None = None) -> dict[str, int]: ...
+    def reset_parser_stats(self) -> None: ...
 
 
 class CommandError(Exception):
@@ -84,12 +95,20 @@ def parse_hex_bytes(text: str) -> bytes:
 class ControlCommands:
     """The command set, acting on a server and its servos (called in the server's loop thread).
 
-    ``servos`` returns the servos by their current ID (IDs change when the host writes them).
+    ``servos`` returns the servos by their current ID (IDs change when the host writes them);
+    ``parser``, when given, adds the receiver's counters to ``state``'s ``stats`` (and ``reset_stats``
+    zeroes them).
     """
 
-    def __init__(self, server: BusServer, servos: Callable[[], Mapping[int, ServoControls]]) -> None:
+    def __init__(
+        self,
+        server: BusServer,
+        servos: Callable[[], Mapping[int, ServoControls]],
+        parser: ParserStats | None = None,
+    ) -> None:
         self.server = server
         self.servos = servos
+        self.parser = parser
         self.handlers: dict[str, Callable[[Mapping[str, Any]], dict[str, Any]]] = {
             "state": self._state,
             "drop_rate": self._drop_rate,
@@ -102,6 +121,7 @@ class ControlCommands:
             "voltage": self._voltage,
             "temperature": self._temperature,
             "reset_stats": self._reset_stats,
+            "peek": self._peek,
         }
 
     def handle_line(self, line: bytes) -> dict[str, Any]:
@@ -135,6 +155,9 @@ class ControlCommands:
 
     def _state(self, req: Mapping[str, Any]) -> dict[str, Any]:
         s = self.server
+        stats: dict[str, int] = s.stats.as_dict()
+        if self.parser is not None:
+            stats.update(self.parser.parser_stats(s.clock()))  # a packet torn by now is counted
         return {
             "link": str(s.link.path),
             "device": s.link.device if s.link_up else None,
@@ -146,7 +169,7 @@ class ControlCommands:
             "corrupt_rate": s.faults.corrupt_rate,
             "delay_s": s.faults.delay_s,
             "ids": sorted(self.servos()),
-            "stats": s.stats.as_dict(),
+            "stats": stats,
             "timing": s.timing_summary(),
         }
 
@@ -203,9 +226,23 @@ class ControlCommands:
         servo.set_temperature(celsius, now=self.server.clock())
         return {"id": servo_id, "celsius": celsius}
 
+    def _peek(self, req: Mapping[str, Any]) -> dict[str, Any]:
+        """Read a servo's control table as the firmware holds it, without a packet on the wire (a second
+        host on the bus would take the replies meant for the one under test)."""
+        servo_id, servo = self._servo(req)
+        size = len(servo.mem)
+        address = _integer(req, "address", 0, size - 1)
+        length = _integer(req, "length", 1, size - address) if "length" in req else 1
+        servo.advance(self.server.clock())  # present values as of now
+        data = bytes(servo.mem[address : address + length])
+        value = int.from_bytes(data, "little", signed=length == 4)
+        return {"id": servo_id, "address": address, "length": length, "hex": data.hex(" "), "value": value}
+
     def _reset_stats(self, req: Mapping[str, Any]) -> dict[str, Any]:
         self.server.stats = WireStats()
         self.server.lateness.clear()
+        if self.parser is not None:
+            self.parser.reset_parser_stats()
         return {}
 
 

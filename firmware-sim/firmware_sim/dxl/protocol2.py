@@ -266,13 +266,22 @@ class PacketParser:
     - Status packets (instruction 0x55, other servos talking on a shared bus) are skipped.
     - ``idle_timeout_s``: when a new chunk arrives more than this after the previous one, a partially
       received packet is dropped (the e-manual's 1.5 ms byte-to-byte time), so a torn packet does not
-      glue itself to the next.
+      glue itself to the next; :meth:`expire` drops it without waiting for the next chunk.
+
+    Counters (the simulator's ``state`` reports them): :attr:`torn` packets dropped part-way (a header
+    was received, the rest never came within the byte-to-byte time), :attr:`skipped` bytes that were no
+    part of a whole packet (noise, false starts, the bytes of packets whose CRC failed, a header prefix
+    that timed out), :attr:`crc_errors` instruction packets framed with a bad CRC. A host that sends
+    only whole packets leaves all three at 0.
     """
 
     def __init__(self, idle_timeout_s: float | None = BYTE_TO_BYTE_TIMEOUT_S) -> None:
         self._buf = bytearray()
         self._idle = idle_timeout_s
         self._last: float | None = None
+        self.torn = 0
+        self.skipped = 0
+        self.crc_errors = 0
 
     @property
     def pending(self) -> int:
@@ -282,15 +291,30 @@ class PacketParser:
     def reset(self) -> None:
         self._buf.clear()
 
+    def expire(self, now: float) -> bool:
+        """Drop what is held of a packet whose next byte is overdue (more than ``idle_timeout_s`` since
+        the last chunk), counting it; True when something was dropped. :meth:`feed` does this itself
+        when the next chunk comes; a caller with a timer calls this so a packet torn at the very end
+        (the host stopped mid-way, and nothing followed) is counted too."""
+        buf = self._buf
+        if not buf or self._idle is None or self._last is None or now - self._last <= self._idle:
+            return False
+        if buf.startswith(HEADER):
+            self.torn += 1
+        else:  # a header prefix (FF, FF FF, FF FF FD) that never became a packet
+            self.skipped += len(buf)
+        buf.clear()
+        return True
+
     def feed(self, data: bytes, now: float | None = None) -> list[InstructionPacket]:
         if now is not None:
-            if self._idle is not None and self._last is not None and now - self._last > self._idle:
-                self._buf.clear()
+            self.expire(now)
             self._last = now
         buf = self._buf
         buf += data
         out: list[InstructionPacket] = []
         pos = 0
+        mark = 0  # the bytes before this index are accounted for (a whole packet, or counted as skipped)
         n = len(buf)
         while True:
             start = buf.find(HEADER, pos)
@@ -301,9 +325,11 @@ class PacketParser:
                     if n - pos >= k and buf[n - k : n] == HEADER[:k]:
                         keep = k
                         break
+                self.skipped += n - keep - mark
                 del buf[: n - keep]
                 return out
             if n - start < 7:
+                self.skipped += start - mark
                 del buf[:start]
                 return out
             servo_id = buf[start + 4]
@@ -313,6 +339,7 @@ class PacketParser:
                 pos = start + 1
                 continue
             if n - start < total:
+                self.skipped += start - mark
                 del buf[:start]
                 return out
             end = start + total
@@ -320,9 +347,11 @@ class PacketParser:
             inst = buf[start + 7]
             if crc16(buf[start : end - 2]) != crc:
                 if inst != STATUS_INSTRUCTION:
+                    self.crc_errors += 1
                     out.append(InstructionPacket(servo_id, inst, bytes(buf[start + 8 : end - 2]), False))
                 pos = start + 1
                 continue
             if inst != STATUS_INSTRUCTION:
                 out.append(InstructionPacket(servo_id, inst, unstuff(bytes(buf[start + 8 : end - 2]))))
-            pos = end
+            self.skipped += start - mark
+            mark = pos = end
