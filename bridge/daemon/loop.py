@@ -108,6 +108,8 @@ class LoopStats:
     latency: deque[float] = field(default_factory=lambda: deque(maxlen=200_000))
     worst_tracking: float = 0.0  # rad, |goal - present| over the run (after the first reading)
     limit_violations: int = 0  # goals outside the joint limits (must stay 0)
+    read_gap_max: float = 0.0  # s, the longest time between two readings with positions
+    last_read_ok: float | None = None  # clock time of the last reading with positions
 
     def summary(self, now: float) -> dict[str, Any]:
         wall = max(now - self.started_at, 1e-9)
@@ -130,6 +132,7 @@ class LoopStats:
             "cpu_share": cpu / wall,
             "writes": self.writes,
             "limit_violations": self.limit_violations,
+            "read_gap_max_ms": self.read_gap_max * 1e3,
             "messages": self.messages,
             "bad_messages": self.bad_messages,
             "refused_steering": self.refused_steering,
@@ -211,6 +214,7 @@ class Daemon:
         if not self.stats.started_at:
             self.stats.started_at = t0
             self.stats.cpu_start = self._process_time()
+            self.stats.last_read_ok = None  # read gaps count from the first tick (not from setup)
         end = math.inf if duration is None else t0 + duration
         k = 1
         next_tick = t0 + self.period
@@ -253,7 +257,16 @@ class Daemon:
             raise
         if shutdown:
             self.shutdown()
-        return self.stats.summary(clock.monotonic())
+        return self.summary()
+
+    def summary(self) -> dict[str, Any]:
+        """The run's figures (:meth:`LoopStats.summary`) and the bus's counters (``bus``: reads, read
+        failures, fallbacks, reconnects, watchdog trips, ... with the bus's extra counters flat)."""
+        out = self.stats.summary(self.clock.monotonic())
+        bus = dataclasses.asdict(self.bus.stats)
+        extra = bus.pop("extra")
+        out["bus"] = {**bus, **extra}
+        return out
 
     def _sort(self, items: list[object], now: float) -> tuple[list[Event], float | None]:
         """Inbox items -> control events (messages parsed, requests answered); the first input time."""
@@ -319,7 +332,7 @@ class Daemon:
                 elif parsed.name == "state":
                     reply = {"ok": True, "state": self.snapshot()}
                 elif parsed.name == "stats":
-                    reply = {"ok": True, "stats": self.stats.summary(self.clock.monotonic())}
+                    reply = {"ok": True, "stats": self.summary()}
                 elif parsed.name == "clear_faults":
                     reply = {"ok": True}
                     self.pending.append(ClearHold())
@@ -362,6 +375,11 @@ class Daemon:
     def _take_reading(self, reading: BusReading) -> None:
         """Keep a reading for the next step (it is stepped before anything else there)."""
         self.last_reading = reading
+        if reading.positions is not None:
+            st = self.stats
+            if st.last_read_ok is not None:
+                st.read_gap_max = max(st.read_gap_max, reading.t - st.last_read_ok)
+            st.last_read_ok = reading.t
         for f in reading.faults:
             log.error(
                 "joint %s (ID %d): hardware error %s (status 0x%02x)%s",

@@ -1,0 +1,58 @@
+"""The summary's reliability figures on a fake clock: the longest gap between servo readings that
+brought positions (``read_gap_max_ms``) and the bus's counters (``bus``), in the summary and in the
+control socket's ``stats`` reply."""
+
+from __future__ import annotations
+
+import pytest
+
+from bridge.daemon.inbox import Request
+from tests.daemon.conftest import Rig
+
+PERIOD = 1.0 / 200.0
+
+
+def test_no_fault_the_gap_is_one_period(rig: Rig) -> None:
+    summary = rig.run(0.5)
+    assert summary["read_gap_max_ms"] == pytest.approx(PERIOD * 1e3, abs=1e-6)
+    bus = summary["bus"]
+    assert isinstance(bus, dict)
+    assert (bus["reads"], bus["read_failures"], bus["reconnects"], bus["setups"]) == (
+        100,
+        0,
+        0,
+        1,
+    )  # a read per tick (the fake bus counts none at open)
+
+
+def test_failed_reads_widen_the_gap_and_are_counted(rig: Rig) -> None:
+    rig.run(0.1)
+    rig.bus.fail_reads(7)  # seven ticks without positions: eight periods between two good readings
+    summary = rig.run(0.2)
+    assert summary["read_gap_max_ms"] == pytest.approx(8 * PERIOD * 1e3, abs=1e-6)
+    bus = summary["bus"]
+    assert isinstance(bus, dict)
+    assert bus["read_failures"] == 7
+
+
+def test_a_disconnect_is_a_gap_until_the_reconnect(rig: Rig) -> None:
+    rig.run(0.1)
+    rig.bus.disconnect()
+    rig.run(0.25)
+    rig.bus.reconnect()
+    summary = rig.run(0.1)
+    assert summary["read_gap_max_ms"] == pytest.approx(0.25e3 + PERIOD * 1e3, abs=1e-6)
+    bus = summary["bus"]
+    assert isinstance(bus, dict)
+    assert (bus["reconnects"], bus["setups"], bus["read_failures"]) == (1, 2, 50)
+
+
+def test_the_stats_reply_has_the_same_figures(rig: Rig) -> None:
+    rig.run(0.1)
+    req = Request({"cmd": "stats"}, client="test")
+    rig.daemon.inbox.put(req)
+    rig.run(0.01)
+    reply = req.wait(0.0)
+    assert reply is not None and reply["ok"] is True
+    assert reply["stats"]["bus"]["reads"] == 20  # the 20 ticks of the first 0.1 s, before the reply
+    assert reply["stats"]["read_gap_max_ms"] == pytest.approx(PERIOD * 1e3, abs=1e-6)
