@@ -67,9 +67,20 @@ def projector(name: str) -> Callable[[float, float], Vec3]:
     return project_bell if name == "bell" else project_sphere
 
 
+#: A cursor move is split into at most this many pieces: a longer move (more than 1024 half-radii in one
+#: batch of reports, millions of counts per second, which no trackball sends but a broken or malicious
+#: device can) is shortened along its direction, so one step's time stays bounded.
+MAX_PIECES = 1024
+
+
 def _pieces(dx: float, dy: float, radius: float) -> tuple[int, float, float]:
     """Split a cursor move into pieces no longer than ``radius / 2`` (re-anchoring needs room)."""
-    n = max(1, math.ceil(math.hypot(dx, dy) / (0.5 * radius)))
+    length = math.hypot(dx, dy)
+    if not length < math.inf:
+        return 0, 0.0, 0.0
+    n = max(1, math.ceil(length / (0.5 * radius)))
+    if n > MAX_PIECES:
+        return MAX_PIECES, dx / length * 0.5 * radius, dy / length * 0.5 * radius
     return n, dx / n, dy / n
 
 

@@ -330,3 +330,37 @@ def test_zenoh_config_file_is_bounded(tmp_path: Path) -> None:
     rcfg = dataclasses.replace(Config().remote, zenoh_config=str(big))
     with pytest.raises(InputError, match=rf"^remote.zenoh_config: {big}: larger than 1048576 bytes$"):
         session_config(rcfg)
+
+
+# -- a device that declares huge fields (fuzz_descriptor, through the control step) ----------------------
+
+
+def test_a_cursor_move_is_cut_into_a_bounded_number_of_pieces() -> None:
+    # A mouse whose X/Y are 72-bit fields sends counts of 2**71; the arcball and trackball mappings cut
+    # every move into half-radius pieces, so one step looped ~1e17 times (the loop hung).
+    from bridge.control.mappings import MAX_PIECES, _pieces
+
+    n, sx, sy = _pieces(3e70, -4e70, 0.8)
+    assert n == MAX_PIECES
+    assert math.hypot(sx, sy) == pytest.approx(0.4) and sx / sy == pytest.approx(-0.75)
+    assert _pieces(0.3, 0.4, 0.8) == (2, 0.15, 0.2)  # ordinary moves are cut as before
+    assert _pieces(math.inf, 0.0, 0.8) == (0, 0.0, 0.0)
+
+
+def test_a_64_bit_mouse_at_full_scale_steers_within_the_limits() -> None:
+    from bridge.control.events import Motion, SetMapping
+    from bridge.hid.decode import decode
+
+    desc = bytes.fromhex(  # buttons 1-3, then X and Y of 64 bits each (Report Size 0x40)
+        "05010902a1010901a100050919012903150025019503750181029501750581030501093009311700000080"
+        "27ffffff7f754095028106c0c0"
+    )
+    layout = parse_pointer_layout(desc)
+    ev = decode(layout, bytes([0]) + (2**63 - 1).to_bytes(8, "little") + (2**63).to_bytes(8, "little"))
+    assert (ev.dx, ev.dy) == (2**63 - 1, -(2**63))
+    for mode in ("arcball", "trackball", "rate", "euler"):
+        state, _ = step(initial_state(PARAMS), [Present((0.1, 0.05))], 0.0, PARAMS)
+        state, _ = step(state, [SetMapping(mode)], 0.001, PARAMS)
+        state, cmd = step(state, [Motion(((ev.dx, ev.dy),) * 8)], 0.005, PARAMS)
+        assert cmd.goals is not None and all(math.isfinite(g) for g in cmd.goals), mode
+        assert PARAMS.limits.contains(state.target), mode
