@@ -58,6 +58,20 @@ def _groups_of(pid: int) -> set[int]:
     return set()
 
 
+def _check_directory(directory: Path) -> None:
+    """The socket's directory must be this user's or root's, and not writable by every user (unless it
+    is sticky, as /tmp is): whoever controls it could swap the socket, or (with a set-group-ID
+    directory) hand the socket file, and so the peer check, to a group of their own (the
+    ``/tmp/bridge-UID`` fallback is a name any local user can create first)."""
+    st = directory.stat()
+    if st.st_uid not in (os.getuid(), 0):
+        raise ControlSocketError(
+            f"{directory}: owned by another user (uid {st.st_uid}); not serving a socket in it"
+        )
+    if st.st_mode & stat.S_IWOTH and not st.st_mode & stat.S_ISVTX:
+        raise ControlSocketError(f"{directory}: every user may write to it; not serving a socket in it")
+
+
 def peer_allowed(pid: int, uid: int, gid: int, sock_gid: int, own_uid: int | None = None) -> bool:
     """Whether a peer may use the socket: this user, root, or a member of the socket file's group."""
     me = os.getuid() if own_uid is None else own_uid
@@ -96,6 +110,7 @@ class ControlSocketServer:
         try:
             if not path.parent.exists():
                 path.parent.mkdir(parents=True, mode=0o750)
+            _check_directory(path.parent)
             if path.exists() or path.is_symlink():
                 if not stat.S_ISSOCK(path.lstat().st_mode):
                     raise ControlSocketError(f"{path}: exists and is not a socket")
