@@ -250,7 +250,7 @@ def _live(args: argparse.Namespace) -> int:
         progress = _Progress(sys.stderr.isatty(), tour.end - tour.start, args.loop, args.speed)
 
         def observe(info: TickInfo) -> None:
-            rows.append(csv_row(info.t - t0, info.state.target, info.state.command, info.state.present))
+            rows.append(csv_row(info.t - t0, info.state.target, info.state.command, info.present))
             progress.show(replay)
             if replay.done:
                 daemon.request_stop("replay done")

@@ -167,9 +167,7 @@ def run_daemon(
             t0 = clock.monotonic()
 
             def write_row(info: TickInfo) -> None:
-                fh.write(
-                    csv_row(info.t - t0, info.state.target, info.state.command, info.state.present) + "\n"
-                )
+                fh.write(csv_row(info.t - t0, info.state.target, info.state.command, info.present) + "\n")
 
             daemon.tick_observers.append(write_row)
 

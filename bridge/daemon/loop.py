@@ -80,6 +80,14 @@ class TickInfo:
     reading: BusReading | None
     events: tuple[Event, ...]
 
+    @property
+    def present(self) -> Joints | None:
+        """The present position telemetry shows for this tick: None when this tick's read failed (the
+        state keeps the last one read, which is not where the servos are now)."""
+        if self.reading is not None and self.reading.positions is None:
+            return None
+        return self.state.present
+
 
 def percentile(values: list[float], p: float) -> float:
     """The ``p``-th percentile (nearest rank) of ``values``; NaN when empty."""
@@ -474,12 +482,13 @@ class Daemon:
 
     def record(self, now: float) -> dict[str, Any]:
         s = self.state
+        r = self.last_reading
         return make_record(
             t=now,
             seq=self._seq,
             target=s.target,
             goal=s.command,
-            present=s.present,
+            present=None if r is not None and r.positions is None else s.present,  # null: the read failed
             has_roll=self.has_roll,
             status=self.status(),
         )

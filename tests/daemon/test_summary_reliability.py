@@ -56,3 +56,20 @@ def test_the_stats_reply_has_the_same_figures(rig: Rig) -> None:
     assert reply is not None and reply["ok"] is True
     assert reply["stats"]["bus"]["reads"] == 20  # the 20 ticks of the first 0.1 s, before the reply
     assert reply["stats"]["read_gap_max_ms"] == pytest.approx(PERIOD * 1e3, abs=1e-6)
+
+
+def test_telemetry_present_is_null_while_a_read_fails(rig: Rig) -> None:
+    """docs/control-socket.md: ``present`` is null while a read fails (the CSV's present cells empty);
+    the loop's state keeps the last reading, which telemetry must not pass off as the servos' position."""
+    rig.run(0.05)
+    rig.bus.fail_reads(2)
+    rig.run(0.02)
+    shown = [(round(info.t - 1000.0, 6), info.present is None) for info in rig.ticks]
+    assert shown[-4:] == [(0.055, True), (0.06, True), (0.065, False), (0.07, False)]
+    rig.bus.fail_reads(1)
+    rig.run(0.005)
+    assert rig.ticks[-1].present is None and rig.ticks[-1].state.present is not None
+    record = rig.daemon.record(rig.clock.monotonic())
+    assert record["present"] is None and record["target"] is not None
+    rig.run(0.005)
+    assert rig.daemon.record(rig.clock.monotonic())["present"] == {"pan_deg": 0.0, "tilt_deg": 0.0}
