@@ -144,6 +144,23 @@ def run_daemon(
         source = make_hid(hid, InterruptibleClock(stop_reader), backend=hid_backend) if hid else None
         driver = ThreadedInput(source, stop_event=stop_reader)
         daemon = Daemon(cfg, bus, driver, clock, notifier=notifier_from_env())
+
+        def reload() -> None:
+            if config_path is None:
+                log.warning("SIGHUP: no --config file to reload")
+                return
+            from bridge.config import load_config
+
+            try:
+                new = load_config(config_path).with_overrides(**(overrides or {}))
+            except InputError as exc:
+                log.error("SIGHUP: keeping the running config: %s", exc)
+                return
+            driver.inbox.put(Reload(new))
+
+        # from here on a SIGINT/SIGTERM is a stop request: one that comes while the rig is being set up or
+        # the services started is taken as soon as the loop runs, which applies policy.shutdown at once
+        stack.enter_context(handle_signals(daemon, reload))
         start_daemon(daemon)
         enable_replay(daemon, tick_tolerance(cfg))
         if source is not None:
@@ -171,24 +188,10 @@ def run_daemon(
 
             daemon.tick_observers.append(write_row)
 
-        def reload() -> None:
-            if config_path is None:
-                log.warning("SIGHUP: no --config file to reload")
-                return
-            from bridge.config import load_config
-
-            try:
-                new = load_config(config_path).with_overrides(**(overrides or {}))
-            except InputError as exc:
-                log.error("SIGHUP: keeping the running config: %s", exc)
-                return
-            driver.inbox.put(Reload(new))
-
         log.info("steering (%s)", cfg.source)
         if on_start is not None:
             on_start()
-        with handle_signals(daemon, reload):
-            result = daemon.run(duration)
+        result = daemon.run(duration)
         result["stop"] = daemon.stop_reason or "duration"
         result["input"] = "none" if source is None else "hidraw"
         st = daemon.state
