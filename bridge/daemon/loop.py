@@ -21,8 +21,8 @@ import logging
 import math
 import os
 import time
-from collections import deque
-from collections.abc import Callable
+from array import array
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -41,7 +41,7 @@ from bridge.servo.interface import BusReading, ServoBus
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Daemon", "LoopStats", "Notifier", "Reload", "TickInfo", "percentile"]
+__all__ = ["Daemon", "LoopStats", "Notifier", "Reload", "Samples", "TickInfo", "percentile"]
 
 
 class Notifier:
@@ -98,6 +98,53 @@ def percentile(values: list[float], p: float) -> float:
     return s[k]
 
 
+class Samples:
+    """The newest ``capacity`` samples (floats), in a buffer allocated once at 8 bytes a sample.
+
+    A run's memory does not grow with its samples: a ``deque(maxlen=...)`` of floats takes 32 bytes a
+    sample until it is full, 6.4 MB for 200 000 tick lateness samples, which a 500 Hz loop reaches after
+    400 s (a soak saw it as resident memory growing 17 kB/s). Indexing and iteration go oldest first.
+    """
+
+    __slots__ = ("_buf", "_n", "_next")
+
+    def __init__(self, capacity: int) -> None:
+        if capacity < 1:
+            raise ValueError(f"capacity must be at least 1, got {capacity}")
+        self._buf = array("d", bytes(8 * capacity))  # written now: resident from the start
+        self._next = 0
+        self._n = 0
+
+    def append(self, x: float) -> None:
+        buf = self._buf
+        i = self._next
+        buf[i] = x
+        i += 1
+        self._next = 0 if i == len(buf) else i
+        if self._n < len(buf):
+            self._n += 1
+
+    def __len__(self) -> int:
+        return self._n
+
+    def __getitem__(self, k: int) -> float:
+        n = self._n
+        if not -n <= k < n:
+            raise IndexError("sample index out of range")
+        start = self._next - n  # the oldest (negative: wrapped)
+        return self._buf[(start + (k % n)) % len(self._buf)]
+
+    def __iter__(self) -> Iterator[float]:
+        return iter(self.values())
+
+    def values(self) -> list[float]:
+        """The samples, oldest first."""
+        buf, n, i = self._buf, self._n, self._next
+        if n < len(buf):
+            return buf[:n].tolist()
+        return buf[i:].tolist() + buf[:i].tolist()
+
+
 @dataclass
 class LoopStats:
     """Counters and samples of one run (the demo's summary, telemetry, the benchmarks)."""
@@ -112,8 +159,8 @@ class LoopStats:
     refused_steering: int = 0  # remote input from a client that does not hold the lease
     started_at: float = 0.0
     cpu_start: float = 0.0
-    jitter: deque[float] = field(default_factory=lambda: deque(maxlen=200_000))
-    latency: deque[float] = field(default_factory=lambda: deque(maxlen=200_000))
+    jitter: Samples = field(default_factory=lambda: Samples(200_000))
+    latency: Samples = field(default_factory=lambda: Samples(200_000))
     worst_tracking: float = 0.0  # rad, |goal - present| over the run (after the first reading)
     limit_violations: int = 0  # goals outside the joint limits (must stay 0)
     read_gap_max: float = 0.0  # s, the longest time between two readings with positions
@@ -122,8 +169,8 @@ class LoopStats:
     def summary(self, now: float) -> dict[str, Any]:
         wall = max(now - self.started_at, 1e-9)
         cpu = time.process_time() - self.cpu_start
-        jit = list(self.jitter)
-        lat = list(self.latency)
+        jit = self.jitter.values()
+        lat = self.latency.values()
         return {
             "ticks": self.ticks,
             "duration_s": wall,

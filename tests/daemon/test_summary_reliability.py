@@ -73,3 +73,30 @@ def test_telemetry_present_is_null_while_a_read_fails(rig: Rig) -> None:
     assert record["present"] is None and record["target"] is not None
     rig.run(0.005)
     assert rig.daemon.record(rig.clock.monotonic())["present"] == {"pan_deg": 0.0, "tilt_deg": 0.0}
+
+
+def test_samples_keep_the_newest_in_a_buffer_allocated_once() -> None:
+    import tracemalloc
+
+    from bridge.daemon.loop import Samples
+
+    s = Samples(4)
+    assert len(s) == 0 and s.values() == []
+    for x in (1.0, 2.0, 3.0):
+        s.append(x)
+    assert (len(s), s.values(), s[0], s[-1]) == (3, [1.0, 2.0, 3.0], 1.0, 3.0)
+    for x in (4.0, 5.0, 6.0):
+        s.append(x)
+    assert (len(s), s.values(), list(s), s[0], s[3], s[-1]) == (4, [3.0, 4.0, 5.0, 6.0], [3.0, 4.0, 5.0, 6.0],
+                                                                3.0, 6.0, 6.0)  # fmt: skip
+    with pytest.raises(IndexError):
+        s[4]
+    big = Samples(1000)
+    tracemalloc.start()
+    before = tracemalloc.take_snapshot()
+    for i in range(50_000):
+        big.append(i * 0.5)
+    grown = sum(d.size_diff for d in tracemalloc.take_snapshot().compare_to(before, "filename"))
+    tracemalloc.stop()
+    assert grown < 4096  # a deque of floats: 32 bytes a sample
+    assert big.values() == [i * 0.5 for i in range(49_000, 50_000)]
