@@ -364,3 +364,21 @@ def test_a_64_bit_mouse_at_full_scale_steers_within_the_limits() -> None:
         state, cmd = step(state, [Motion(((ev.dx, ev.dy),) * 8)], 0.005, PARAMS)
         assert cmd.goals is not None and all(math.isfinite(g) for g in cmd.goals), mode
         assert PARAMS.limits.contains(state.target), mode
+
+
+# -- the simulated firmware (fuzz_sim_bus) ----------------------------------------------------------------
+
+
+@pytest.mark.parametrize("ids", [b"\x01\x02", b"\x01\x02\x09"], ids=["all-there", "one-missing"])
+def test_a_fast_sync_read_too_long_for_one_packet_gets_no_reply(ids: bytes) -> None:
+    # A Fast Sync Read of 30000 bytes: the simulator padded each block to the length asked for, and the
+    # packet's LEN did not fit in two bytes (ValueError in the server's loop: firmware-sim died).
+    from firmware_sim.dxl.bus import Bus
+    from firmware_sim.dxl.protocol2 import Instruction, decode_fast_status, encode_instruction
+
+    bus = Bus.create([1, 2], "XL430-W250", baud=1_000_000)
+    params = (132).to_bytes(2, "little") + (30000).to_bytes(2, "little") + ids
+    assert bus.feed(encode_instruction(0xFE, Instruction.FAST_SYNC_READ, params), 1.0) == []
+    ok = (132).to_bytes(2, "little") + (4).to_bytes(2, "little") + b"\x01\x02"
+    (reply,) = bus.feed(encode_instruction(0xFE, Instruction.FAST_SYNC_READ, ok), 1.1)
+    assert len(decode_fast_status(reply.data, [4, 4])) == 2  # the bus still answers what fits

@@ -17,7 +17,8 @@ Which instruction gets which answer (e-manual Protocol 2.0, Status Return Level)
   carrying the first listed servo's ID and Return Delay Time: each later servo appends its block as soon
   as it has heard the previous one, so return delays do not add up. If a listed servo is missing, the
   packet stops before its block (its LEN still counts every listed servo, as the first servo wrote it):
-  the host sees a short packet and times out, as on a real bus.
+  the host sees a short packet and times out, as on a real bus. A Fast read whose reply would be longer
+  than :data:`MAX_PACKET_LEN` (1024 bytes, the firmware's packet buffer) is not answered at all.
 - A packet with a bad CRC addressed to a servo's own ID is answered with error 3 (CRC Error), under the
   same Status Return Level rule as the instruction byte it carried; broadcast ones are dropped silently.
   (The e-manual lists error 3 as "CRC of the sent Packet does not match" without saying when it is sent;
@@ -43,6 +44,7 @@ from . import protocol1 as p1
 from .control_table import EEPROM_END, model_spec
 from .protocol2 import (
     BROADCAST_ID,
+    MAX_PACKET_LEN,
     ErrorNumber,
     InstructionPacket,
     PacketParser,
@@ -381,6 +383,8 @@ class Bus:
                 err, data = s.read(address, length)
                 out.append(self._status(s, err, data))
             return
+        if 8 + sum(length + 4 for _, _, length in requests) > MAX_PACKET_LEN:
+            return  # the one reply packet would not fit the firmware's buffer: nobody answers
         blocks: list[tuple[int, int, bytes]] = []
         complete = True
         for sid, address, length in requests:
