@@ -49,7 +49,11 @@ MAX_LEN = {
     "messages": 8192,
     "recording": 16384,
 }
-_DONE = re.compile(r"#(\d+)\s+DONE\s+cov: (\d+) ft: (\d+) corp: (\d+)/(\S+) .*?exec/s: (\d+) rss: (\d+)Mb")
+#: libFuzzer's status lines (``DONE`` at the end; a run a finding stopped ends on its last ``NEW``)
+_STATUS = re.compile(
+    r"#(\d+)\s+(?:DONE|NEW|REDUCE|pulse|INITED)\s+cov: (\d+) ft: (\d+) corp: (\d+)/(\S+) .*?"
+    r"exec/s: (\d+) rss: (\d+)Mb"
+)
 _STAT = re.compile(r"stat::(\w+):\s+(\d+)")
 
 
@@ -99,7 +103,7 @@ def run_one(name: str, seconds: float, root: Path, extra: list[str], log: Path |
     if log is not None:
         (log / f"{name}.log").write_text(out)
     res = Result(name, time.monotonic() - start, proc.returncode)
-    done = list(_DONE.finditer(out))
+    done = list(_STATUS.finditer(out))
     if done:
         m = done[-1]
         res.execs, res.cov, res.ft, res.corpus = (int(m.group(k)) for k in (1, 2, 3, 4))
