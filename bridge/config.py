@@ -679,7 +679,8 @@ def _build(cls: type[T], raw: Any, source: str, path: str) -> T:
     if not isinstance(raw, dict):
         raise InputError(f"{_where(source, path)}: expected a table, got {_describe(raw)}")
     hints = typing.get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls) if not f.metadata.get("internal")}  # type: ignore[arg-type]
+    schema: Any = cls  # a dataclass type (T is unbounded: dataclasses.fields wants a DataclassInstance)
+    fields = {f.name: f for f in dataclasses.fields(schema) if not f.metadata.get("internal")}
     for key in raw:
         if key not in fields:
             where = _where(source, f"{path}.{key}" if path else key)
@@ -698,8 +699,8 @@ def _value(tp: Any, value: Any, source: str, path: str, f: dataclasses.Field[Any
     origin = get_origin(tp)
     if origin is types.UnionType or origin is typing.Union:
         raise TypeError(f"unsupported config type at {path}")
-    if dataclasses.is_dataclass(tp):
-        return _build(tp, value, source, path)  # type: ignore[arg-type]
+    if dataclasses.is_dataclass(tp) and isinstance(tp, type):
+        return _build(tp, value, source, path)
     if origin is list:
         (item,) = get_args(tp)
         if not isinstance(value, list):

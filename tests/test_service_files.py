@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def unit() -> configparser.ConfigParser:
     cp = configparser.ConfigParser(strict=False, interpolation=None)
-    cp.optionxform = str  # type: ignore[assignment,method-assign]
+    cp.optionxform = str  # keys as written (configparser lowercases them by default)
     cp.read(ROOT / "service" / "bridge.service")
     return cp
 

@@ -24,7 +24,7 @@ import time
 from array import array
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 from bridge.clock import Clock
 from bridge.config import Config
@@ -347,7 +347,7 @@ class Daemon:
             elif isinstance(item, (list, tuple)):
                 events.extend(item)
             else:
-                events.append(item)  # type: ignore[arg-type]  # a control event put directly
+                events.append(cast(Event, item))  # a control event put directly (tests, op handlers)
         return events, t_input
 
     def _request(self, req: Request) -> list[Event]:

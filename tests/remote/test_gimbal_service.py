@@ -79,7 +79,7 @@ def test_control_messages_are_answered_by_the_loop(served: Served) -> None:
     assert rig == "site/a" and reply == {"ok": True, "id": 7}
     [(_, lease)] = ask(served, "site/a", {"cmd": "lease", "action": "status", "client": "bob"})
     assert lease["ok"] and lease["you"] == "remote:bob"
-    assert lease["lease"]["holder"] == "remote:bob"  # type: ignore[index]
+    assert lease["lease"]["holder"] == "remote:bob"
     [(_, refused)] = ask(served, "site/a", {"cmd": "home", "client": "eve"})
     assert refused == {"ok": False, "error": "home: control is held by remote:bob; request the lease"}
     [(_, bad)] = ask(served, "site/a", {"cmd": "goto", "pan_deg": "x", "client": "bob"})
@@ -138,4 +138,4 @@ def test_input_steers_under_the_lease_and_silence_loses_it_within_the_timeout(se
     assert service.bad_messages == 1
     tracker = service.trackers["alice"]
     assert tracker.stats.applied == 20 and tracker.stats.timeouts == 1
-    pub.undeclare()  # type: ignore[no-untyped-call]  # zenoh's stub leaves undeclare() unannotated
+    pub.undeclare()  # zenoh's stub leaves undeclare() unannotated

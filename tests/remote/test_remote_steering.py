@@ -173,7 +173,7 @@ def remote_run(
         items.append((d, Steer("remote:alice", tracker.check(d))))
     items.extend(extra or [])
     driver = ScheduledInput(clock, items)
-    daemon = Daemon(cfg, FakeServoBus(cfg.joints, clock), driver, clock)  # type: ignore[arg-type]
+    daemon = Daemon(cfg, FakeServoBus(cfg.joints, clock), driver, clock)
     daemon.open()
     daemon.run(duration, shutdown=False)
     return daemon, tracker
@@ -200,7 +200,7 @@ def test_remote_steering_is_the_local_steering_tick_for_tick(
     rd, tracker = remote_run(Config(), msgs, DURATION)
     assert rd.stats.ticks == ld.stats.ticks and rd.stats.writes == ld.stats.writes
     assert rd.state.target == ld.state.target and rd.state.command == ld.state.command
-    assert rd.bus.writes == ld.bus.writes  # type: ignore[attr-defined]  # FakeServoBus keeps every goal
+    assert rd.bus.writes == ld.bus.writes  # FakeServoBus keeps every goal
     pan, tilt = deg(ld.state.target)[:2]
     assert pan < -20.0 and tilt < -1.0  # the motion went somewhere
     assert list(rd.stats.latency) == list(ld.stats.latency)

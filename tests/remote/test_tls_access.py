@@ -102,7 +102,7 @@ def test_only_the_named_operator_gets_in(rig: tuple[Path, int]) -> None:
         assert len(seen) == 5 and all(rec["controller"] == "remote:op1" for rec in seen)
         [(_, state)] = request(op, KEY, {"cmd": "state", "client": "op1"}, timeout=3.0)
         assert state["state"]["target"]["pan_deg"] < 12.0  # the ball's motion applied (right: pan down)
-        pub.undeclare()  # type: ignore[no-untyped-call]  # zenoh's stub leaves undeclare() unannotated
+        pub.undeclare()  # zenoh's stub leaves undeclare() unannotated
         # another certificate of the same CA: its queries and subscriptions are denied
         assert request(bad, KEY, {"cmd": "home", "client": "x"}, timeout=1.0) == []
         assert list(watch(bad, KEY, timeout=0.5)) == []
