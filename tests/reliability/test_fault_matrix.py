@@ -217,9 +217,10 @@ def test_garbage_bytes_on_the_bus(tmp_path: Path, sim: Sim) -> None:
     try:
         sim.ctl(cmd="reset_stats")
         t = b.goto(-60.0, 30.0)
-        for k in range(40):  # now and in front of replies, while the gimbal moves
+        last = t
+        for k in range(40):  # one burst a tick, now or in front of a reply, while the gimbal moves
             sim.ctl(cmd="garbage", bytes=bursts[k % len(bursts)], when="now" if k % 2 else "next_reply")
-            wait_sim(sim, lambda s, k=k: s["stats"]["garbage_bytes"] > 0 or k % 2 == 0, "garbage sent")
+            last = b.wait_record(lambda r: True, "the next tick", after=last).t
         b.wait_record(lambda r: near(r.present, (-60.0, 30.0)), "arrival through the garbage", after=t)
         garbage = sim_stats(sim)["garbage_bytes"]
         b.arrive(0.0, 0.0)
