@@ -9,6 +9,7 @@ and its effect seen there are on one time line.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import math
@@ -195,8 +196,10 @@ class Bridge:
         return Finished(code, [line for _, line in self.log], summary, rows)
 
     def kill(self) -> None:
+        """Kill the whole process group (a umockdev wrapper's children too: nothing is left behind)."""
         if self.proc.poll() is None:
-            self.proc.kill()
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(self.proc.pid, signal.SIGKILL)
             self.proc.wait(10)
 
 
@@ -251,7 +254,9 @@ def start_bridge(
     if testbed is not None:
         argv = [FSIM, "trackball", "run", str(testbed), "--", *argv]
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    proc = subprocess.Popen(argv, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True, env=env)
+    proc = subprocess.Popen(
+        argv, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True, env=env, start_new_session=True
+    )
     b = Bridge(proc, sock, tel, summ, time.monotonic())
 
     def read_log() -> None:
@@ -267,10 +272,14 @@ def start_bridge(
     th.start()
     b._threads.append(th)
     if wait:
-        b.wait_log("steering (")
-        b.pid = int(b.ctl(cmd="state")["state"]["pid"])
-        if watch:
-            _watch(b)
+        try:
+            b.wait_log("steering (")
+            b.pid = int(b.ctl(cmd="state")["state"]["pid"])
+            if watch:
+                _watch(b)
+        except BaseException:
+            b.kill()  # a start that failed leaves no daemon (or umockdev wrapper) behind
+            raise
     else:
         b.pid = proc.pid
     return b
