@@ -244,6 +244,8 @@ def _live(args: argparse.Namespace) -> int:
         bus = make_bus(cfg, clock)
         stack.callback(bus.close)
         daemon = Daemon(cfg, bus, ThreadedInput(None), clock)
+        # a signal from here on is a stop request, taken as the loop begins (setup included)
+        stack.enter_context(handle_signals(daemon))
         start_daemon(daemon)
         daemon.target_source = replay
         t0 = clock.monotonic()
@@ -256,8 +258,7 @@ def _live(args: argparse.Namespace) -> int:
                 daemon.request_stop("replay done")
 
         daemon.tick_observers.append(observe)
-        with handle_signals(daemon):
-            daemon.run(shutdown=False)
+        daemon.run(shutdown=False)
         interrupted = daemon.stop_reason != "replay done"
         # Ctrl-C: the configured shutdown policy; the tour's end: hold the last keyframe, torque on
         daemon.shutdown(None if interrupted else "hold")

@@ -111,7 +111,8 @@ def check_models(link: DxlLink, joints: Sequence[Joint]) -> None:
                 break
         if number is None:
             raise ServoBusError(
-                f"{j.label}: no reply from ID {j.servo_id} at {port.baudrate} bit/s on {port.port_name}"
+                f"{j.label}: no reply from ID {j.servo_id} at {port.baudrate} bit/s on {port.port_name} "
+                "(`bridge scan --all-bauds` finds servos at another baud or ID)"
             )
         if number != j.table.model_number:
             found = model_name(number)

@@ -458,7 +458,8 @@ def test_baud_mismatch(tmp_path: Path) -> None:
         proc, took = run_once(tmp_path, write_config(tmp_path, sim))
         assert proc.returncode == 1
         assert proc.stderr.splitlines() == [
-            f"bridge: error: joints[0] (pan): no reply from ID 1 at 1000000 bit/s on {sim.path}"
+            f"bridge: error: joints[0] (pan): no reply from ID 1 at 1000000 bit/s on {sim.path} "
+            "(`bridge scan --all-bauds` finds servos at another baud or ID)"
         ]
         assert sim_stats(sim)["replies"] == 0
         nothing_moved(sim)
@@ -473,7 +474,8 @@ def test_a_configured_servo_missing_at_start(tmp_path: Path) -> None:
         proc, took = run_once(tmp_path, write_config(tmp_path, sim))
         assert proc.returncode == 1
         assert proc.stderr.splitlines() == [
-            f"bridge: error: joints[1] (tilt): no reply from ID 2 at 1000000 bit/s on {sim.path}"
+            f"bridge: error: joints[1] (tilt): no reply from ID 2 at 1000000 bit/s on {sim.path} "
+            "(`bridge scan --all-bauds` finds servos at another baud or ID)"
         ]
         nothing_moved(sim, (1,))
     finally:

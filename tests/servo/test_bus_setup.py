@@ -88,7 +88,10 @@ def test_missing_servo_and_missing_port(start_sim: SimFactory) -> None:
     with pytest.raises(ServoBusError) as exc:
         DxlBus.from_config(rig(sim.path)).open()
     assert not isinstance(exc.value, SetupError)
-    assert str(exc.value) == f"joints[1] (tilt): no reply from ID 2 at 1000000 bit/s on {sim.path}"
+    assert str(exc.value) == (
+        f"joints[1] (tilt): no reply from ID 2 at 1000000 bit/s on {sim.path} "
+        "(`bridge scan --all-bauds` finds servos at another baud or ID)"
+    )
     with Probe(sim) as p:
         assert p.get(1, "Return Delay Time") == 250
     with pytest.raises(ServoBusError) as exc:
