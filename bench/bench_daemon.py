@@ -201,6 +201,15 @@ def one_round(kind: str, cfg: Config, seconds: float, hz: float) -> dict[str, fl
         return bool(ok)
 
     bus.write_goals = timed_write
+    real_cycle = bus.cycle
+
+    def timed_cycle(goals: Sequence[float]) -> BusReading:
+        writes.append(time.monotonic())  # the goals are the first bytes the transaction writes
+        reading: BusReading = real_cycle(goals)
+        return reading
+
+    if kind == "A":
+        bus.cycle = timed_cycle  # (B's cycle calls the timed write_goals itself)
     feeder = threading.Thread(target=dev.run, daemon=True)
     feeder.start()
     w0 = time.monotonic()

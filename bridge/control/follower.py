@@ -60,7 +60,7 @@ def follow(
         return p, v  # at rest on the target (the idle tick)
     n = len(p)
     e = [g - x for g, x in zip(target, p, strict=True)]
-    d = math.sqrt(sum(c * c for c in e))
+    d = math.hypot(*e)
     adt = max_accel * dt
     land = False
     if d > 0.0:
@@ -71,7 +71,7 @@ def follow(
     else:
         want = [0.0] * n
     dv = [w - c for w, c in zip(want, v, strict=True)]
-    dvn = math.sqrt(sum(c * c for c in dv))
+    dvn = math.hypot(*dv)
     if dvn <= adt:
         v_new = list(want)
     else:
@@ -82,7 +82,7 @@ def follow(
         v_new = _respect_limits(p, v, v_new, want, dt, max_accel, lo, hi)
     elif land:
         return tuple(target), tuple(v_new)
-    vn = math.sqrt(sum(c * c for c in v_new))
+    vn = math.hypot(*v_new)
     if vn > max_speed:  # rounding guard: never above the speed bound
         v_new = [c * (max_speed / vn) for c in v_new]
     new = [x + c * dt for x, c in zip(p, v_new, strict=True)]

@@ -94,10 +94,12 @@ def project(q: QuatIn, limits: Limits, previous: Joints) -> tuple[Joints, bool]:
     # limit is what holds it does the over-the-top alternative (less joint travel, held at the tilt
     # limit) compete: a target pushed past the zenith does not swing the pan by 180 deg.
     pan, tilt = project_pan_tilt(q, limits.pan_tilt, previous[0])
-    if _off(q, pan, tilt) > _CLAMP_EPS:
+    off = _off(q, pan, tilt)
+    if off > _CLAMP_EPS:
         raw_tilt = pan_tilt_from_quat(q)[1]
         if not limits.pan_tilt.tilt_min <= raw_tilt <= limits.pan_tilt.tilt_max:
             pan, tilt = project_pan_tilt(q, limits.pan_tilt, previous[0], previous[1])
+            off = _off(q, pan, tilt)
     roll = 0.0
     if limits.has_roll:
         raw = _roll_of(q, pan, tilt)
@@ -107,7 +109,7 @@ def project(q: QuatIn, limits: Limits, previous: Joints) -> tuple[Joints, bool]:
         roll = clamped_roll
     else:
         roll_hit = False
-    return (pan, tilt, roll), roll_hit or _off(q, pan, tilt) > _CLAMP_EPS
+    return (pan, tilt, roll), roll_hit or off > _CLAMP_EPS
 
 
 def _off(q: QuatIn, pan: float, tilt: float) -> float:

@@ -18,7 +18,6 @@ The state is never mutated: the step returns a new one. Pure: no I/O, no clock, 
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -414,14 +413,28 @@ def _bits(mask: int) -> Iterable[int]:
         n += 1
 
 
-_FIELDS = tuple(f.name for f in dataclasses.fields(State))
-
-
-def _clone(state: State) -> State:
-    new = object.__new__(State)
-    for name in _FIELDS:
-        object.__setattr__(new, name, getattr(state, name))
-    return new
+def _clone(s: State) -> State:
+    """A copy of a State, field by field in straight-line code: several times cheaper than
+    ``copy.copy`` on the per-tick path (a test checks it copies every field of the dataclass)."""
+    n = object.__new__(State)
+    n.t = s.t
+    n.started = s.started
+    n.target = s.target
+    n.command = s.command
+    n.velocity = s.velocity
+    n.present = s.present
+    n.mode = s.mode
+    n.cursor = s.cursor
+    n.last_motion_t = s.last_motion_t
+    n.buttons = s.buttons
+    n.hold = s.hold
+    n.fault_hold = s.fault_hold
+    n.faulted = s.faulted
+    n.input_ok = s.input_ok
+    n.lost_since = s.lost_since
+    n.lost_handled = s.lost_handled
+    n.presets = s.presets
+    return n
 
 
 def _quiet(state: State, events: Sequence[Event], params: Params) -> bool:

@@ -301,7 +301,7 @@ class Daemon:
                         self.stats.overruns += behind
                     k += behind + 1
                     next_tick = t0 + k * self.period
-                    self._tick(now, events)
+                    self._tick(now, events, t_input)
                     if wd is not None and now >= self._watchdog_next:
                         self.notifier.watchdog()
                         self._watchdog_next = now + wd
@@ -424,8 +424,8 @@ class Daemon:
         self.state = dataclasses.replace(self.state, presets=presets, mode=mode)
         log.info("reloaded %s", cfg.source)
 
-    def _tick(self, now: float, events: list[Event]) -> None:
-        self._apply(now, events, tick=True)
+    def _tick(self, now: float, events: list[Event], t_input: float | None = None) -> None:
+        self._apply(now, events, tick=True, t_input=t_input)
 
     def _take_reading(self, reading: BusReading) -> None:
         """Keep a reading for the next step (it is stepped before anything else there)."""
@@ -482,6 +482,9 @@ class Daemon:
                 if not self._lo[i] - 1e-9 <= g <= self._hi[i] + 1e-9:
                     self.stats.limit_violations += 1
         if tick:
+            if goals is not None and t_input is not None and cmd.target_changed:
+                # input stepped with the tick: its goals are the first bytes this transaction writes
+                self.stats.latency.append(self.clock.monotonic() - t_input)
             new = self.bus.cycle(goals) if goals is not None else self.bus.read()
             if goals is not None:
                 self.stats.writes += 1

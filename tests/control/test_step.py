@@ -386,3 +386,14 @@ def test_the_quiet_tick_is_the_general_step(monkeypatch: pytest.MonkeyPatch) -> 
         monkeypatch.undo()
         assert fast[1] == general[1]
         assert dataclasses.asdict(fast[0]) == dataclasses.asdict(general[0])
+
+
+def test_the_state_clone_copies_every_field() -> None:
+    from bridge.control.step import _clone
+
+    d = Driver(params(), start=(0.2, 0.1))
+    d.roll(50, 0, reports=2)
+    copy = _clone(d.s)
+    assert copy is not d.s
+    for f in dataclasses.fields(State):
+        assert getattr(copy, f.name) is getattr(d.s, f.name), f.name
