@@ -869,8 +869,15 @@ def dump_config(cfg: Config) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: What a TOML basic string must escape: the quote, the backslash, and control characters but tab.
+_TOML_ESCAPES = {'"': '\\"', "\\": "\\\\"} | {
+    chr(c): f"\\u{c:04x}" for c in (*range(0x20), 0x7F) if c != 0x09
+}
+
+
 def _toml_key(k: str) -> str:
-    return k if k and all(c.isalnum() or c in "-_" for c in k) else _toml_value(k)
+    # a bare key is ASCII letters, digits, - and _ only (a preset may be named with any letter: quoted)
+    return k if k and all(c.isascii() and (c.isalnum() or c in "-_") for c in k) else _toml_value(k)
 
 
 def _toml_value(v: Any) -> str:
@@ -879,7 +886,7 @@ def _toml_value(v: Any) -> str:
     if isinstance(v, (int, float)):
         return repr(v)
     if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        return '"' + "".join(_TOML_ESCAPES.get(c, c) for c in v) + '"'
     if isinstance(v, list):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
     raise TypeError(f"cannot write {v!r} as TOML")

@@ -55,6 +55,13 @@ def sample_times(t0: float, t_last: float, rate_hz: float) -> Array:
         raise TooManySamplesError(
             f"{rate_hz:g} Hz over {t_last - t0:g} s is {estimate:.3g} samples, more than {MAX_SAMPLES:,}"
         )
+    if 2.0 * math.ulp(max(abs(t0), abs(t_last))) > 1.0 / rate_hz:
+        # times this large are farther apart than one period: t0 + k / rate_hz would repeat (or, past
+        # 1e20 s or so, never pass t_last at all)
+        raise TooManySamplesError(
+            f"{rate_hz:g} Hz at t = {max(abs(t0), abs(t_last)):g} s: a float cannot tell times "
+            f"{1.0 / rate_hz:g} s apart there"
+        )
     n = max(0, math.floor(estimate))
     while t0 + (n + 1) / rate_hz <= t_last:
         n += 1

@@ -382,3 +382,35 @@ def test_a_fast_sync_read_too_long_for_one_packet_gets_no_reply(ids: bytes) -> N
     ok = (132).to_bytes(2, "little") + (4).to_bytes(2, "little") + b"\x01\x02"
     (reply,) = bus.feed(encode_instruction(0xFE, Instruction.FAST_SYNC_READ, ok), 1.1)
     assert len(decode_fast_status(reply.data, [4, 4])) == 2  # the bus still answers what fits
+
+
+# -- --print-config and dry-run sampling (fuzz_config, fuzz_keyframes) ------------------------------------
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "[presets.'\u00e9']\npan_deg = 10\n",  # a letter that is no bare TOML key
+        '[bus]\nport = "/dev/tty\\nUSB0"\n',  # a control character in a string
+        '[bus]\nport = "/dev/\\u007f"\n',
+        '[web]\ntoken = "a\\"b\\\\c-0123456789abcdef"\n',
+    ],
+    ids=["preset-name", "newline", "delete", "quote-backslash"],
+)
+def test_print_config_writes_toml_that_loads_back(text: str) -> None:
+    from bridge.config import dump_config
+
+    cfg = parse_config(text, "rig.toml")
+    assert parse_config(dump_config(cfg), "dumped.toml") == cfg
+
+
+@pytest.mark.parametrize("t", [1e20, 2.4e89])
+def test_dry_run_times_a_float_cannot_tell_apart_are_refused(t: float) -> None:
+    # t0 + k / rate equals t0 for every k below ulp(t0) * rate / 2: 409,600 samples of one time at
+    # 1e20 s, and a loop that never ended at 2.4e89 s.
+    from bridge.tour import TooManySamplesError, sample
+
+    kf = parse_keyframes(json.dumps({"t": t, "q": [1, 0, 0, 0]}) + "\n", "k.jsonl")
+    with pytest.raises(TooManySamplesError, match=r"a float cannot tell times 0\.02 s apart there"):
+        sample(kf, 50.0)
+    assert len(sample(parse_keyframes('{"t": 1.7e9, "q": [1, 0, 0, 0]}\n', "k.jsonl"), 50.0).t) == 1
