@@ -393,7 +393,7 @@ def test_a_fast_sync_read_too_long_for_one_packet_gets_no_reply(ids: bytes) -> N
         "[presets.'\u00e9']\npan_deg = 10\n",  # a letter that is no bare TOML key
         '[bus]\nport = "/dev/tty\\nUSB0"\n',  # a control character in a string
         '[bus]\nport = "/dev/\\u007f"\n',
-        '[web]\ntoken = "a\\"b\\\\c-0123456789abcdef"\n',
+        '[bus]\nport = "/dev/a\\"b\\\\c"\n',
     ],
     ids=["preset-name", "newline", "delete", "quote-backslash"],
 )
