@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import shutil
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -45,3 +46,17 @@ def sim(tmp_path: Path) -> Iterator[Sim]:
     s = launch(tmp_path)
     yield s
     s.stop()
+
+
+@pytest.fixture(scope="session")
+def umockdev_run() -> str:
+    """``umockdev-run`` for the tests of the real hidraw path: skipped without it, except under CI
+    (``CI`` set), where a missing umockdev fails (``.ci/run`` installs it)."""
+    exe = shutil.which("umockdev-run")
+    if exe is None:
+        if os.environ.get("CI"):
+            pytest.fail(
+                "umockdev-run is missing under CI: .ci/run must install umockdev (apt-get install umockdev)"
+            )
+        pytest.skip("umockdev-run not installed (apt-get install umockdev); the real hidraw path is untested")
+    return exe

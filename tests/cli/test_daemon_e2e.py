@@ -10,8 +10,6 @@ import dataclasses
 import itertools
 import json
 import math
-import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -33,16 +31,6 @@ TICK_DEG = 360.0 / 4096.0
 SLIMBLADE = (
     Path(__file__).resolve().parents[1] / "data" / "hid-descriptors" / "kensington_slimblade_047d_2041.txt"
 )
-
-
-@pytest.fixture(scope="module")
-def umockdev_run() -> str:
-    exe = shutil.which("umockdev-run")
-    if exe is None:
-        if os.environ.get("CI"):
-            pytest.fail("umockdev-run is missing under CI: .ci/run must install umockdev")
-        pytest.skip("umockdev-run not installed (apt-get install umockdev); the real hidraw path is untested")
-    return exe
 
 
 def rig_config(tmp_path: Path, sim: Sim, **policy: object) -> Path:

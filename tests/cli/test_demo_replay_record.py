@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import shutil
 import subprocess
 import tempfile
@@ -106,11 +105,7 @@ def test_live_replay_refuses_an_unreachable_keyframe_before_opening_the_port(
         assert c.send({"cmd": "state"})["stats"]["bytes_in"] == 0
 
 
-def test_record_at_a_rate_gives_a_replayable_tour(tmp_path: Path, sim: Sim) -> None:
-    if shutil.which("umockdev-run") is None:
-        if os.environ.get("CI"):
-            pytest.fail("umockdev-run is missing under CI")
-        pytest.skip("umockdev-run not installed (apt-get install umockdev)")
+def test_record_at_a_rate_gives_a_replayable_tour(tmp_path: Path, sim: Sim, umockdev_run: str) -> None:
     script = tmp_path / "m.jsonl"
     script.write_text("".join(json.dumps({"t": 0.01 * i, "dx": 30}) + "\n" for i in range(40)))
     testbed = build_testbed(

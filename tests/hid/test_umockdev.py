@@ -8,8 +8,6 @@ Skipped only when umockdev is missing outside CI; under CI (``CI`` set) a missin
 from __future__ import annotations
 
 import json
-import os
-import shutil
 import subprocess
 import sys
 import textwrap
@@ -33,18 +31,6 @@ NANO = bytes.fromhex(
     "05010902a10185020901a1000509190129101500250195107501810205011601f826ff07750c95020930093181061581"
     "257f7508950109388106050c0a380295018106c0c0"
 )
-
-
-@pytest.fixture(scope="module")
-def umockdev_run() -> str:
-    exe = shutil.which("umockdev-run")
-    if exe is None:
-        if os.environ.get("CI"):
-            pytest.fail(
-                "umockdev-run is missing under CI: .ci/run must install umockdev (apt-get install umockdev)"
-            )
-        pytest.skip("umockdev-run not installed (apt-get install umockdev); the real hidraw path is untested")
-    return exe
 
 
 def run_under_umockdev(fixture_dir: Path, body: str, tmp_path: Path) -> Any:

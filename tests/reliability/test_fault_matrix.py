@@ -16,8 +16,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import shutil
 import signal
 import subprocess
 import threading
@@ -499,16 +497,6 @@ def test_the_wrong_model_at_an_id(tmp_path: Path) -> None:
 
 
 # -- the trackball -------------------------------------------------------------------------------------
-
-
-@pytest.fixture(scope="module")
-def umockdev_run() -> str:
-    exe = shutil.which("umockdev-run")
-    if exe is None:
-        if os.environ.get("CI"):
-            pytest.fail("umockdev-run is missing under CI: .ci/run must install umockdev")
-        pytest.skip("umockdev-run not installed (apt-get install umockdev); the real hidraw path is untested")
-    return exe
 
 
 def one_drag(dx: int, dy: int, start: tuple[float, float] = (0.0, 0.0)) -> tuple[float, float]:

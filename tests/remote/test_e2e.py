@@ -18,7 +18,6 @@ import json
 import math
 import os
 import re
-import shutil
 import signal
 import socket
 import subprocess
@@ -47,16 +46,6 @@ SLIMBLADE = (
 )
 RELAY = Path(__file__).resolve().with_name("relay.py")
 START_DELAY_MS = 2000  # the trackball's first report after the program under umockdev starts
-
-
-@pytest.fixture(scope="module")
-def umockdev_run() -> str:
-    exe = shutil.which("umockdev-run")
-    if exe is None:
-        if os.environ.get("CI"):
-            pytest.fail("umockdev-run is missing under CI: .ci/run must install umockdev")
-        pytest.skip("umockdev-run not installed (apt-get install umockdev); the real hidraw path is untested")
-    return exe
 
 
 def free_port() -> int:
