@@ -11,7 +11,6 @@ import os
 import subprocess
 import sys
 import threading
-from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +21,7 @@ from firmware_sim.dxl.server import BusServer
 from bridge import cli as bridge_cli
 from bridge.cli import hid_live
 from bridge.hid.fake import FakeClock, FakeDeviceSpec, FakeHidBackend
+from tests.cli_helpers import run
 
 ROOT = Path(__file__).resolve().parent.parent
 DESCRIPTORS = ROOT / "tests" / "data" / "hid-descriptors"
@@ -35,17 +35,6 @@ MOUSE_HEX = (
     "05 01 09 30 09 31 15 81 25 7f 75 08 95 02 81 06 c0 c0\n"
 )
 KEYBOARD_HEX = "05 01 09 06 a1 01 05 07 19 e0 29 e7 15 00 25 01 75 01 95 08 81 02 c0\n"
-
-Main = Callable[[Sequence[str]], int]
-
-
-def run(main: Main, argv: Sequence[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
-    try:
-        code = main(list(argv))
-    except SystemExit as exc:  # argparse
-        code = int(exc.code or 0)
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def tree(root: Path) -> dict[str, bytes | str]:

@@ -7,25 +7,15 @@ import json
 import socket
 import subprocess
 import sys
-from collections.abc import Sequence
 from pathlib import Path
 
 import pytest
 
-from bridge.cli import main
 from bridge.config import parse_config
 from bridge.errors import InputError
+from tests.cli_helpers import run_bridge as run
 
 NO_BUS = "/nonexistent/dxl0"  # opening it would be exit 1: exit 2 shows nothing was opened
-
-
-def run(argv: Sequence[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
-    try:
-        code = main(list(argv))
-    except SystemExit as exc:  # argparse
-        code = int(exc.code or 0)
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def free_port() -> int:

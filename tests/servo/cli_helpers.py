@@ -1,23 +1,8 @@
-"""Running ``bridge`` in-process for the CLI tests, with a small config for the simulator."""
+"""A small config for the simulator, for the CLI tests (tests/cli_helpers.py runs `bridge` in process)."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from pathlib import Path
-
-import pytest
-
-from bridge.cli import main
-
-
-def run(argv: Sequence[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
-    """``(exit code, stdout, stderr)`` of ``bridge ARGV``."""
-    try:
-        code = main(list(argv))
-    except SystemExit as exc:  # argparse
-        code = int(exc.code or 0)
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def sim_config(tmp_path: Path, port: Path, extra: str = "") -> Path:

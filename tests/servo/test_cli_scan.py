@@ -8,7 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from .cli_helpers import run, sim_config
+from tests.cli_helpers import run_bridge as run
+
+from .cli_helpers import sim_config
 from .conftest import Probe, SimFactory
 
 XL = {"model": "XL430-W250", "model_number": 1060, "firmware": 48}
