@@ -31,7 +31,7 @@ import socket
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -42,6 +42,7 @@ from firmware_sim.dxl.control import ControlClient
 
 from bridge import cli as bridge_cli
 from bridge.config import Config, dump_config
+from tests.cli_helpers import run
 from tests.servo.conftest import Probe, Sim, launch
 
 HERE = Path(__file__).resolve().parent
@@ -49,17 +50,6 @@ ROOT = HERE.parents[1]
 TOUR = ROOT / "configs" / "tours" / "survey.csv"
 
 # -- helpers ----------------------------------------------------------------------------------------------
-
-Main = Callable[[Sequence[str]], int]
-
-
-def run(main: Main, argv: Sequence[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
-    try:
-        code = main(list(argv))
-    except SystemExit as exc:  # argparse
-        code = int(exc.code or 0)
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def assert_one_line(err: str, prefix: str) -> None:
