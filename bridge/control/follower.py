@@ -19,7 +19,9 @@ target exactly (that last step is at most ``a dt`` fast, so stopping after it is
 Limits: a command chasing a moving target lags it on a curve, which could leave the box of joint limits
 even though the target never does. So each velocity component moving toward a limit is capped by
 ``brake(distance to the limit, a / sqrt(n))`` (``n`` limited axes): braking at every limit at once then
-fits the acceleration budget, and the capped components get their share of it first.
+fits the acceleration budget, and the capped components get their share of it first. That holds for
+steps of one length; after a much shorter step than the last, the velocity changes by the budget only and
+the position is held at the limit (clamped) until the velocity has run out.
 """
 
 from __future__ import annotations
@@ -129,4 +131,11 @@ def _respect_limits(
     k = 1.0 if nf <= room else room / nf
     for i, c in zip(free, dvf, strict=True):
         out[i] = v[i] + c * k
+    # With steps of one length the caps fit the budget. A step much shorter than the one before (an
+    # input batch just after a tick, a tick after a stall) can ask for more: the velocity then changes by
+    # the budget only, and the caller's clamp keeps the position at the limit while it runs out.
+    dv = math.sqrt(sum((a - b) ** 2 for a, b in zip(out, v, strict=True)))
+    if dv > adt:
+        k = adt / dv
+        out = [b + (a - b) * k for a, b in zip(out, v, strict=True)]
     return out

@@ -4,7 +4,8 @@ One call consumes the events since the last call (trackball batches, pointer dra
 readings) and advances time to ``now``:
 
 1. Events, in order. A servo reading that says ``restarted`` (and the very first reading) makes the
-   target and the command the present position: nothing jumps at start or after a reconnect. Motion goes
+   target and the command the present position (the nearest position within the joint limits, for a
+   head moved beyond them): nothing jumps at start or after a reconnect. Motion goes
    through the mapping to a new target, which is projected onto the joint limits at once; buttons and
    the wheel trigger their actions (``params.buttons``/``params.wheel``).
 2. Time: a drag ends after ``idle_end_s`` without motion; the rate stick integrates and springs back;
@@ -154,12 +155,15 @@ class _Step:
         if ev.restarted or not s.started:
             first = not s.started
             s.started = True
-            s.command = j
+            # A head moved by hand beyond its limits starts at the nearest limit: a goal outside them
+            # is never sent (the servo's own position limits would refuse it), so the command is there.
+            inside = self.p.limits.clamp(j)
+            s.command = inside
             s.velocity = _ZERO3
             s.cursor = mp.REST
             if j != s.target:
                 self.changed = True
-            s.target = self.p.limits.clamp(j)
+            s.target = inside
             if ev.restarted and not ev.faulted:
                 s.fault_hold = False
             if first and self.p.home_at_start:

@@ -49,7 +49,7 @@ def test_braking_curve_takes_one_budget_per_step() -> None:
 
 
 joint = st.floats(-3.0, 3.0, allow_nan=False)
-dts = st.sampled_from([0.005, 0.005, 0.005, 0.001, 0.0003, 0.0049, 0.0123, 0.05])
+dts = st.sampled_from([0.005, 0.005, 0.005, 0.001, 0.0003, 0.0049, 0.0123, 0.05, 0.5, 2.0])
 
 
 @given(
@@ -66,6 +66,25 @@ def test_bounds_hold_for_any_targets_and_clock_steps(steps: list[tuple[float, fl
         assert all(a <= c <= b for c, a, b in zip(p2, LO, HI, strict=True))
         assert math.hypot(*v2) <= VMAX * (1 + 1e-12)
         assert math.hypot(*(a - b for a, b in zip(v2, v, strict=True))) <= AMAX * dt * (1 + 1e-9) + 1e-15
-        # the position moves by the velocity (or lands on the target)
-        assert p2 == target or all(abs(a - (b + c * dt)) <= 1e-12 for a, b, c in zip(p2, p, v2, strict=True))
+        # the position moves by the velocity, or lands on the target, or (after a step much shorter than
+        # the one before) is held at the limit the velocity still points beyond
+        if p2 != target:
+            for a, b, c, lo, hi in zip(p2, p, v2, LO, HI, strict=True):
+                free = b + c * dt
+                assert abs(a - free) <= 1e-12 or (a == lo and free < lo) or (a == hi and free > hi)
         p, v = p2, v2
+
+
+def test_a_much_shorter_step_at_a_limit_holds_there_while_the_velocity_runs_out() -> None:
+    lo, hi = (-1.0, 0.0, 0.0), (1.0, 1.0, 0.0)
+    # a 2 s step lands on the target at the tilt limit with the speed of that step ...
+    p, v = follow((0.0, 0.01, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 2.0, 0.1, 1.0, lo, hi)
+    assert p == (0.0, 0.0, 0.0)
+    assert v == pytest.approx((0.0, -0.005, 0.0), abs=1e-15)
+    # ... then 1 ms steps: the velocity changes by 1 mrad/s a step, the command stays at the limit
+    speeds = []
+    for _ in range(6):
+        p, v = follow(p, v, (0.0, 0.0, 0.0), 0.001, 0.1, 1.0, lo, hi)
+        assert p == (0.0, 0.0, 0.0)
+        speeds.append(-v[1])
+    assert speeds == pytest.approx([0.004, 0.003, 0.002, 0.001, 0.0, 0.0], abs=1e-15)

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from bridge.config import Config, MappingConfig, parse_config
+from bridge.config import MAPPING_MODES, Config, MappingConfig, parse_config
 from bridge.control.events import (
     ClearHold,
     Goto,
@@ -24,11 +24,11 @@ from bridge.control.events import (
     SetMapping,
     Store,
 )
-from bridge.control.kinematics import forward, joints_of, quat_from_joints
-from bridge.control.params import Params, params_from_config
+from bridge.control.kinematics import Limits, forward, joints_of, quat_from_joints
+from bridge.control.params import MappingParams, Params, params_from_config
 from bridge.control.step import State, initial_state, step
 from bridge.rotation.balls import arcball, camera_delta, project_sphere, trackball
-from bridge.rotation.gimbal import pan_tilt_from_quat, quat_from_pan_tilt
+from bridge.rotation.gimbal import JointLimits, pan_tilt_from_quat, quat_from_pan_tilt
 from bridge.rotation.quaternion import multiply
 
 DEG = math.pi / 180.0
@@ -397,3 +397,77 @@ def test_the_state_clone_copies_every_field() -> None:
     assert copy is not d.s
     for f in dataclasses.fields(State):
         assert getattr(copy, f.name) is getattr(d.s, f.name), f.name
+
+
+@st.composite
+def rigs(draw: st.DrawFn) -> tuple[Params, tuple[float, ...]]:
+    """A rig's step parameters (limits, with or without roll and pan over more than a turn; speed,
+    acceleration, mapping, home, presets) and the servos' position at start (sometimes outside the
+    limits: a head moved by hand while the daemon was down)."""
+    pan_lo = draw(st.floats(-300.0, 0.0))
+    pan_hi = draw(st.floats(0.0, 300.0))
+    tilt_lo = draw(st.floats(-90.0, 0.0))
+    tilt_hi = draw(st.floats(0.0, 90.0))
+    roll = draw(st.one_of(st.just((0.0, 0.0)), st.tuples(st.floats(-90.0, 0.0), st.floats(0.0, 90.0))))
+    limits = Limits(
+        JointLimits(pan_lo * DEG, pan_hi * DEG, tilt_lo * DEG, tilt_hi * DEG), roll[0] * DEG, roll[1] * DEG
+    )
+    mapping = MappingParams(
+        mode=draw(st.sampled_from(MAPPING_MODES)),
+        drag=draw(st.sampled_from(["idle", "button"])),
+        counts_per_unit=draw(st.floats(50.0, 20000.0)),
+        curve=draw(st.floats(1.0, 3.0)),
+        grab_world=draw(st.booleans()),
+    )
+    p = dataclasses.replace(
+        params(),
+        axes=("pan", "tilt", "roll") if roll[1] > roll[0] else ("pan", "tilt"),
+        limits=limits,
+        max_speed=draw(st.floats(5.0, 720.0)) * DEG,
+        max_accel=draw(st.floats(20.0, 20000.0)) * DEG,
+        home=limits.clamp((draw(st.floats(-3.0, 3.0)), draw(st.floats(-1.6, 1.6)), 0.0)),
+        home_at_start=draw(st.booleans()),
+        mapping=mapping,
+        presets={"a": limits.clamp((1.0, 0.5, 0.2)), "b": limits.clamp((-2.5, -0.7, -0.3))},
+        input_lost=draw(st.sampled_from(["hold", "neutral"])),
+    )
+    n = len(p.axes)
+    start = tuple(draw(st.floats(-4.0, 4.0)) if i != 1 else draw(st.floats(-1.6, 1.6)) for i in range(n))
+    return p, start
+
+
+@given(
+    rig=rigs(),
+    seq=st.lists(
+        st.tuples(st.sampled_from([0.005, 0.0007, 0.013, 0.1, 2.0]), st.lists(events, max_size=3)),
+        max_size=80,
+    ),
+)
+def test_any_rig_limits_and_events_keep_commands_in_bounds(
+    rig: tuple[Params, tuple[float, ...]], seq: list[tuple[float, list[object]]]
+) -> None:
+    """Property over the rig too: any limits, bounds, mapping and start position; whatever comes in,
+    every command and target is within the limits, the speed and acceleration bounds hold, and nothing
+    is NaN or infinite."""
+    p, start = rig
+    d = Driver(p, start)
+    lo, hi = p.limits.lo, p.limits.hi
+    prev = d.s.velocity
+    for dt, evs in seq:
+        d.send(*evs, dt=dt)
+        c, v = d.s.command, d.s.velocity
+        assert all(math.isfinite(x) for x in (*c, *v, *d.s.target))
+        assert all(a - 1e-12 <= x <= b + 1e-12 for x, a, b in zip(c, lo, hi, strict=True)), (c, lo, hi)
+        assert all(a - 1e-12 <= x <= b + 1e-12 for x, a, b in zip(d.s.target, lo, hi, strict=True))
+        assert math.hypot(*v) <= p.max_speed * (1 + 1e-12)
+        dv = math.hypot(*(a - b for a, b in zip(v, prev, strict=True)))
+        assert dv <= p.max_accel * dt * (1 + 1e-9) + 1e-15
+        prev = v
+
+
+def test_a_head_found_beyond_its_limits_starts_at_the_nearest_limit() -> None:
+    # moved by hand to tilt 100 deg and pan -175 while the daemon was down (limits -170..170, -60..85)
+    d = Driver(params(), start=(-175 * DEG, 100 * DEG))
+    assert d.s.command == pytest.approx((-170 * DEG, 85 * DEG, 0.0), abs=1e-15)
+    assert d.s.target == d.s.command
+    assert d.cmd.goals == pytest.approx((-170 * DEG, 85 * DEG), abs=1e-15)
