@@ -28,7 +28,7 @@ from typing import Any, cast
 
 from bridge.clock import Clock
 from bridge.config import Config
-from bridge.control.events import ClearHold, Event, Present
+from bridge.control.events import ClearHold, Event, Present, Recall
 from bridge.control.kinematics import Joints
 from bridge.control.params import Params, params_from_config
 from bridge.control.step import Command, State, initial_state, step
@@ -96,6 +96,14 @@ def percentile(values: list[float], p: float) -> float:
     s = sorted(values)
     k = max(0, min(len(s) - 1, math.ceil(p / 100.0 * len(s)) - 1))
     return s[k]
+
+
+def _ms(values: list[float], p: float | None) -> float | None:
+    """The ``p``-th percentile (``None``: the maximum) of ``values`` in ms; ``None`` (JSON null) when
+    there are none: the summary and the ``stats`` reply are JSON, which has no NaN."""
+    if not values:
+        return None
+    return (max(values) if p is None else percentile(values, p)) * 1e3
 
 
 class Samples:
@@ -176,13 +184,13 @@ class LoopStats:
             "duration_s": wall,
             "rate_hz": self.ticks / wall,
             "overruns": self.overruns,
-            "jitter_p50_ms": percentile(jit, 50) * 1e3,
-            "jitter_p99_ms": percentile(jit, 99) * 1e3,
-            "jitter_max_ms": max(jit) * 1e3 if jit else math.nan,
+            "jitter_p50_ms": _ms(jit, 50),
+            "jitter_p99_ms": _ms(jit, 99),
+            "jitter_max_ms": _ms(jit, None),
             "latency_count": len(lat),
-            "latency_p50_ms": percentile(lat, 50) * 1e3,
-            "latency_p99_ms": percentile(lat, 99) * 1e3,
-            "latency_max_ms": max(lat) * 1e3 if lat else math.nan,
+            "latency_p50_ms": _ms(lat, 50),
+            "latency_p99_ms": _ms(lat, 99),
+            "latency_max_ms": _ms(lat, None),
             "worst_tracking_deg": math.degrees(self.worst_tracking),
             "cpu_share": cpu / wall,
             "writes": self.writes,
@@ -389,8 +397,15 @@ class Daemon:
                 elif parsed.name == "stats":
                     reply = {"ok": True, "stats": self.summary()}
                 elif parsed.name == "clear_faults":
-                    reply = {"ok": True}
-                    self.pending.append(ClearHold())
+                    if self.state.faulted:
+                        reply = {
+                            "ok": False,
+                            "error": f"clear_faults: still shut down: {self._faulted_names()}; power-cycle "
+                            "or reboot the servo first (policy.hardware_error = 'reboot' does it itself)",
+                        }
+                    else:
+                        reply = {"ok": True}
+                        self.pending.append(ClearHold())
                 else:
                     reply = {"ok": False, "error": f"{parsed.name}: not available in this daemon"}
             except MessageError as exc:
@@ -399,8 +414,32 @@ class Daemon:
             req.answer(reply)
             events, self.pending = self.pending, []
             return events
+        refusal = self._refusal(cmd, parsed)
+        if refusal is not None:
+            req.answer({"ok": False, "error": refusal})
+            return []
         req.answer({"ok": True})
         return parsed
+
+    def _refusal(self, cmd: object, events: list[Event]) -> str | None:
+        """Why a well-formed steering message would do nothing now (the client is told, not ``ok``)."""
+        s = self.state
+        if s.fault_hold and cmd in ("goto", "home", "preset"):
+            if s.faulted:
+                return (
+                    f"{cmd}: the gimbal holds after a servo fault ({self._faulted_names()} shut down); "
+                    "send clear_faults once the servo is back"
+                )
+            return f"{cmd}: the gimbal holds after a servo fault; send clear_faults to steer again"
+        for ev in events:
+            if isinstance(ev, Recall) and ev.name not in s.presets:
+                have = ", ".join(sorted(s.presets)) or "none yet"
+                return f"preset: field 'name': no preset '{ev.name}' (presets: {have})"
+        return None
+
+    def _faulted_names(self) -> str:
+        joints = self.config.joints
+        return ", ".join(f"{joints[k].name} (ID {joints[k].id})" for k in sorted(self.state.faulted))
 
     def _reload(self, cfg: Config) -> None:
         """SIGHUP: mapping, motion limits, buttons, presets and policies; never the bus or the joints."""

@@ -96,7 +96,7 @@ class ControlSocketServer:
         self.inbox = inbox
         self.hub = hub
         self.mode = mode
-        self._client_name = client_name or (lambda pid, uid: f"socket:{uid}:{pid}")
+        self._client_name = client_name or (lambda pid, uid: f"socket:{uid}")
         self._sock: socket.socket | None = None
         self._thread: threading.Thread | None = None
         self._closing = threading.Event()

@@ -4,6 +4,8 @@ control socket's ``stats`` reply."""
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
 from bridge.daemon.inbox import Request
@@ -100,3 +102,17 @@ def test_samples_keep_the_newest_in_a_buffer_allocated_once() -> None:
     tracemalloc.stop()
     assert grown < 4096  # a deque of floats: 32 bytes a sample
     assert big.values() == [i * 0.5 for i in range(49_000, 50_000)]
+
+
+def test_without_input_the_latency_figures_are_null_and_the_reply_is_strict_json(rig: Rig) -> None:
+    rig.run(0.1)
+    req = Request({"cmd": "stats"}, client="test")
+    rig.daemon.inbox.put(req)
+    rig.run(0.01)
+    reply = req.wait(0.0)
+    assert reply is not None and reply["ok"] is True
+    stats = reply["stats"]
+    assert stats["latency_count"] == 0
+    assert (stats["latency_p50_ms"], stats["latency_p99_ms"], stats["latency_max_ms"]) == (None, None, None)
+    assert isinstance(stats["jitter_p99_ms"], float)
+    json.dumps(reply, allow_nan=False)  # no NaN anywhere: JSON.parse and strict parsers read it

@@ -250,10 +250,20 @@ def test_overload_on_one_servo_policy_hold(tmp_path: Path, sim: Sim) -> None:
         )
         assert near(held.target, here.target, 1e-6)
         assert peek(sim, 1, TORQUE_ENABLE) == 0 and peek(sim, 2, TORQUE_ENABLE) == 1  # tilt keeps torque
-        t_goto = b.goto(50.0, 30.0)  # ignored while a servo is down: the others hold
+        refused = b.ctl(cmd="goto", pan_deg=50.0, tilt_deg=30.0)  # refused while a servo is down
+        t_goto = time.monotonic()
+        assert refused == {
+            "ok": False,
+            "error": "goto: the gimbal holds after a servo fault (pan (ID 1) shut down); "
+            "send clear_faults once the servo is back",
+        }
         b.wait_record(lambda r: True, "records after the goto", after=t_goto + 0.3)
         held_after(b, t_goto, held, "holding while pan is down")
-        assert b.ctl(cmd="clear_faults") == {"ok": True}
+        assert b.ctl(cmd="clear_faults") == {
+            "ok": False,
+            "error": "clear_faults: still shut down: pan (ID 1); power-cycle or reboot the servo first "
+            "(policy.hardware_error = 'reboot' does it itself)",
+        }
         assert b.ctl(cmd="state")["state"]["fault_hold"] is True  # pan is still off: still held
         assert peek(sim, 2, TORQUE_ENABLE) == 1 and peek(sim, 2, HARDWARE_ERROR) == 0
     finally:
