@@ -8,6 +8,8 @@ import math
 import os
 import socket
 import stat
+import subprocess
+import sys
 import threading
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -190,6 +192,44 @@ def test_bridge_ctl_commands(live: Live, capsys: pytest.CaptureFixture[str]) -> 
     assert bridge_main(["ctl", "--socket", sock, "state"]) == 0
     state = json.loads(capsys.readouterr().out)
     assert state["ok"] and "front" in state["state"]["presets"]
+
+
+def test_an_unknown_preset_is_refused_and_moves_nothing(
+    live: Live, capsys: pytest.CaptureFixture[str]
+) -> None:
+    sock = str(live.path)
+    assert bridge_main(["ctl", "--socket", sock, "store", "dock"]) == 0
+    capsys.readouterr()
+    with live.ctl() as c:
+        before = c.request({"cmd": "state"})["state"]["target"]
+        assert c.request({"cmd": "preset", "name": "nope"}) == {
+            "ok": False,
+            "error": "preset: field 'name': no preset 'nope' (presets: dock)",
+        }
+        assert c.request({"cmd": "state"})["state"]["target"] == before
+    assert bridge_main(["ctl", "--socket", sock, "preset", "nope"]) == 2
+    assert (
+        capsys.readouterr().err == "bridge: error: preset: field 'name': no preset 'nope' (presets: dock)\n"
+    )
+
+
+def test_bridge_ctl_commands_in_a_row_from_separate_processes(live: Live) -> None:
+    # each `bridge ctl` is its own process: one user's clients are one lease holder (socket:UID), so a
+    # goto right after another (well inside the lease's 5 s) is not refused
+    for pan in ("20", "40", "-10"):
+        proc = subprocess.run(
+            [sys.executable, "-m", "bridge", "ctl", "--socket", str(live.path), "goto", "--pan", pan],
+            capture_output=True,
+            text=True,
+            timeout=60,
+            check=False,
+        )
+        assert (proc.returncode, proc.stderr) == (0, ""), proc.stderr
+    with live.ctl() as c:
+        state = c.request({"cmd": "state"})["state"]
+        lease = c.request({"cmd": "lease"})
+    assert state["target"]["pan_deg"] == pytest.approx(-10.0, abs=1e-9)
+    assert lease["lease"]["holder"] == lease["you"] == f"socket:{os.getuid()}"
 
 
 def test_bridge_ctl_without_a_daemon(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
