@@ -95,7 +95,7 @@ def _run(args: argparse.Namespace) -> int:
     summary = None if args.summary is None else check_output_path(args.summary, "--summary")
     extensions = [ext for hook in SERVICE_HOOKS if (ext := hook(args, cfg)) is not None]
     if args.print_config:
-        sys.stdout.write(dump_config(cfg))
+        sys.stdout.write(dump_config(with_options(args, cfg)))
         return 0
     return run_daemon(
         cfg,
@@ -109,6 +109,27 @@ def _run(args: argparse.Namespace) -> int:
         overrides={"port": args.port, "baud": args.baud},
         extensions=extensions,
     )
+
+
+def with_options(args: argparse.Namespace, cfg: Any) -> Any:
+    """``cfg`` with what the command line sets in its place (``--port``/``--baud`` are in it already):
+    the configuration this run uses, as ``--print-config`` shows it."""
+    import dataclasses
+
+    if args.hid is not None:
+        cfg = dataclasses.replace(cfg, input=dataclasses.replace(cfg.input, device=args.hid))
+    if args.no_socket:
+        cfg = dataclasses.replace(cfg, socket=dataclasses.replace(cfg.socket, enabled=False))
+    elif args.socket:
+        cfg = dataclasses.replace(cfg, socket=dataclasses.replace(cfg.socket, path=args.socket))
+    if getattr(args, "web", None) is not None:
+        cfg = dataclasses.replace(cfg, web=dataclasses.replace(cfg.web, bind=args.web))
+    if getattr(args, "remote", None):
+        from ._remote import remote_config
+
+        remote = remote_config(args, cfg)
+        cfg = dataclasses.replace(cfg, remote=dataclasses.replace(remote, key=args.remote))
+    return cfg
 
 
 def run_daemon(

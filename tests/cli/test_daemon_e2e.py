@@ -23,6 +23,7 @@ from bridge.config import Config, dump_config
 from bridge.rotation.balls import arcball, camera_delta, project_sphere
 from bridge.rotation.gimbal import pan_tilt_from_quat
 from bridge.rotation.quaternion import multiply
+from tests.cli_helpers import run_bridge
 from tests.servo.conftest import Sim
 
 FSIM = str(Path(sys.executable).with_name("firmware-sim"))
@@ -218,6 +219,29 @@ def test_print_config_is_the_merged_config_as_toml(tmp_path: Path) -> None:
     cfg = parse_config(proc.stdout, "printed")
     assert (cfg.mapping.mode, cfg.motion.max_speed_deg_s, cfg.bus.port) == ("rate", 90.0, "/dev/ttyUSB7")
     assert cfg.joints == Config().joints
+
+
+def test_print_config_shows_the_command_line_in_place_of_the_file(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from bridge.config import parse_config
+
+    default = Path(__file__).resolve().parents[2] / "configs" / "default.toml"
+    argv = ["run", "--config", str(default), "--hid", "046d:c52f", "--baud", "57600"]
+    code, out, err = run_bridge(
+        [*argv, "--socket", str(tmp_path / "s.sock"), "--web", "8099", "--print-config"], capsys
+    )
+    assert (code, err) == (0, "")
+    cfg = parse_config(out, "printed")
+    assert (cfg.input.device, cfg.bus.baud, cfg.socket.path, cfg.web.bind) == (
+        "046d:c52f",
+        57600,
+        str(tmp_path / "s.sock"),
+        "8099",
+    )
+    code, out, err = run_bridge([*argv, "--no-socket", "--print-config"], capsys)
+    assert (code, err) == (0, "")
+    assert parse_config(out, "printed").socket.enabled is False
 
 
 def test_sighup_takes_the_safe_parameters_without_stopping(tmp_path: Path, sim: Sim) -> None:
