@@ -61,6 +61,9 @@ def events_of(batch: InputBatch) -> list[Event]:
 
 class InputDriver(Protocol):
     inbox: Inbox
+    #: whether the trackball is there (``None``: no HID source); the state's ``input`` says ``lost``
+    #: while it is not, from the start on (a source that waits for its device)
+    connected: bool | None
 
     def start(self) -> None: ...
 
@@ -90,10 +93,12 @@ class ThreadedInput:
         self._stop = stop_event if stop_event is not None else threading.Event()
         self._thread: threading.Thread | None = None
         self.error: BaseException | None = None
+        self.connected: bool | None = None
 
     def start(self) -> None:
         if self.source is None or self._thread is not None:
             return
+        self.connected = self.source.connected
         self._thread = threading.Thread(target=self._run, name="hid-reader", daemon=True)
         self._thread.start()
 
@@ -106,6 +111,7 @@ class ThreadedInput:
                     continue
                 batch = src.drain()
                 events = events_of(batch)
+                self.connected = batch.connected
                 if events:
                     self.inbox.put(HidBatch(events, batch.t_first))
         except BaseException as exc:  # handed to the loop, which stops with it
@@ -139,9 +145,12 @@ class DirectInput:
         self.source = source
         self.clock = clock
         self.inbox = inbox if inbox is not None else Inbox()
+        self.connected: bool | None = None
 
     def start(self) -> None:
         """Nothing to start: the loop drives the source."""
+        if self.source is not None:
+            self.connected = self.source.connected
 
     def wait(self, timeout: float) -> None:
         if len(self.inbox):
@@ -157,6 +166,7 @@ class DirectInput:
         if got or not self.source.connected:
             batch = self.source.drain()
             events = events_of(batch)
+            self.connected = batch.connected
             if events:
                 self.inbox.put(HidBatch(events, batch.t_first))
                 return

@@ -560,7 +560,8 @@ class Daemon:
             "hold": s.hold,
             "fault_hold": s.fault_hold,
             "faulted": sorted(self.config.joints[i].name for i in s.faulted),
-            "input": "ok" if s.input_ok else "lost",
+            # lost: input was lost, or the trackball has not been found since the start
+            "input": "ok" if s.input_ok and getattr(self.driver, "connected", None) is not False else "lost",
             "bus": "ok" if bus_ok else "down",
             "dragging": s.cursor.dragging,
             "rate_hz": summary_rate if self.stats.ticks else 0.0,

@@ -64,11 +64,15 @@ def make_rig(
     start: tuple[float, ...] = (0.0, 0.0),
     t0: float = 1000.0,
     servo_speed: float = math.inf,
+    plugged: bool = True,
 ) -> Rig:
+    """``plugged=False``: the trackball is not there at start (the source waits for it)."""
     cfg = config if config is not None else Config()
     clock = FakeClock(t0)
     backend = FakeHidBackend(clock)
     path = backend.add_device(SLIM_SPEC)
+    if not plugged:
+        backend.unplug(path)
     source = HidrawSource(
         parse_selector("047d:2041"),
         backend,
@@ -77,7 +81,10 @@ def make_rig(
         access=backend.access,
         exists=backend.exists,
     )
-    source.open()
+    if plugged:
+        source.open()
+    else:
+        source.open_later()
     bus = FakeServoBus(cfg.joints, clock, start=start, speed=servo_speed)
     daemon = Daemon(cfg, bus, DirectInput(source, clock), clock)
     rig = Rig(clock, backend, path, source, bus, daemon)

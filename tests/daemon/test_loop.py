@@ -8,7 +8,7 @@ import pytest
 
 from bridge.config import Config
 from bridge.control.events import Goto, Present
-from tests.daemon.conftest import Rig, config, make_rig, slim, with_policy
+from tests.daemon.conftest import SLIM_SPEC, Rig, config, make_rig, slim, with_policy
 
 PERIOD = 1.0 / 200.0
 
@@ -110,6 +110,16 @@ def test_input_lost_hold_then_resumed() -> None:
     assert not s.input_ok
     assert s.command == s.target  # held where the command was when the ball went away
     assert not s.cursor.dragging
+
+
+def test_a_trackball_missing_at_start_is_input_lost_until_it_comes() -> None:
+    rig = make_rig(plugged=False)
+    rig.run(0.5)
+    assert rig.daemon.status()["input"] == "lost"
+    rig.call_at(1000.6, lambda: rig.backend.add_device(SLIM_SPEC))
+    rig.run(2.0)  # found at the next rescan of the backoff (0.1, 0.2, 0.4, 0.8 s)
+    assert rig.daemon.status()["input"] == "ok"
+    assert rig.daemon.state.target == (0.0, 0.0, 0.0)  # nothing moved meanwhile
 
 
 def test_input_lost_neutral_glides_home_after_the_timeout() -> None:
