@@ -38,6 +38,12 @@ class Keyframes:
     times: tuple[float, ...]
     quats: tuple[Quat, ...]
     source: str
+    #: each keyframe's line in the file (for errors that name it); empty for keyframes not from a file
+    lines: tuple[int, ...] = ()
+
+    def where(self, i: int) -> str:
+        """``FILE:LINE`` of keyframe ``i`` (``FILE`` alone when the line is not known)."""
+        return f"{self.source}:{self.lines[i]}" if i < len(self.lines) else self.source
 
     def __len__(self) -> int:
         return len(self.times)
@@ -85,6 +91,7 @@ class _Builder:
         self.source = source
         self.times: list[float] = []
         self.quats: list[Quat] = []
+        self.lines: list[int] = []
 
     def add(self, lineno: int, t: float, q: Quat) -> None:
         where = f"{self.source}:{lineno}"
@@ -94,16 +101,23 @@ class _Builder:
             )
         self.times.append(t)
         self.quats.append(q)
+        self.lines.append(lineno)
 
     def build(self) -> Keyframes:
         if not self.times:
             raise InputError(f"{self.source}: no keyframes")
         if not math.isfinite(self.times[-1] - self.times[0]):  # a tour's duration is a float too
             raise InputError(f"{self.source}: the keyframe times span more seconds than a float holds")
-        return Keyframes(tuple(self.times), tuple(self.quats), self.source)
+        return Keyframes(tuple(self.times), tuple(self.quats), self.source, tuple(self.lines))
 
 
-def _pan_tilt(pan_deg: float, tilt_deg: float) -> Quat:
+def _pan_tilt(pan_deg: float, tilt_deg: float, where: str) -> Quat:
+    if not -90.0 <= tilt_deg <= 90.0:
+        # tilt is elevation (the design's convention): a camera looking over the top is pan + 180
+        raise InputError(
+            f"{where}: tilt_deg {_short(tilt_deg)} is outside [-90, 90] (tilt is elevation; "
+            "looking back over the top is pan + 180)"
+        )
     return quat_from_pan_tilt(math.radians(pan_deg), math.radians(tilt_deg))
 
 
@@ -168,7 +182,7 @@ def parse_csv(text: str, source: str) -> Keyframes:
         else:
             pan = _number(cells[columns["pan_deg"]], where, "pan_deg")
             tilt = _number(cells[columns["tilt_deg"]], where, "tilt_deg")
-            q = _pan_tilt(pan, tilt)
+            q = _pan_tilt(pan, tilt, where)
         builder.add(lineno, t, q)
     if header is None:
         raise InputError(f"{source}: empty file (expected a header t,qw,qx,qy,qz or t,pan_deg,tilt_deg)")
@@ -210,6 +224,7 @@ def parse_jsonl(text: str, source: str) -> Keyframes:
             q = _pan_tilt(
                 _json_number(obj["pan_deg"], where, "pan_deg"),
                 _json_number(obj["tilt_deg"], where, "tilt_deg"),
+                where,
             )
         else:
             raise InputError(f"{where}: missing key 'q' (or 'pan_deg' and 'tilt_deg')")

@@ -68,6 +68,11 @@ def test_jsonl_both_forms_mixed() -> None:
         ("t,pan_deg,tilt_deg\n", "tour.csv: no keyframes"),
         ("", "tour.csv: empty file (expected a header t,qw,qx,qy,qz or t,pan_deg,tilt_deg)"),
         ("t,a,b\n0,1,2\n", "tour.csv:1: header must be t,qw,qx,qy,qz or t,pan_deg,tilt_deg, got t,a,b"),
+        (
+            "t,pan_deg,tilt_deg\n0,0,90\n1,30,100\n",
+            "tour.csv:3: tilt_deg 100 is outside [-90, 90] (tilt is elevation; looking back over the top is "
+            "pan + 180)",
+        ),
     ],
 )
 def test_csv_errors_name_file_and_line(text: str, message: str) -> None:
@@ -102,6 +107,11 @@ def test_csv_errors_name_file_and_line(text: str, message: str) -> None:
         ('{"t": 0, "q": [1, 0, 0, 0]\n', "t.jsonl:1: not valid JSON: Expecting ',' delimiter"),
         ("[1, 2]\n", "t.jsonl:1: expected a JSON object, got list"),
         ("\n\n", "t.jsonl: no keyframes"),
+        (
+            '{"t": 0, "pan_deg": 10, "tilt_deg": -90.5}\n',
+            "t.jsonl:1: tilt_deg -90.5 is outside [-90, 90] (tilt is elevation; looking back over the top is "
+            "pan + 180)",
+        ),
     ],
 )
 def test_jsonl_errors_name_file_and_line(text: str, message: str) -> None:
@@ -130,3 +140,10 @@ def test_load_errors(tmp_path: Path) -> None:
     bad.write_bytes(b"\xff\xfe\x00")
     with pytest.raises(InputError, match=r"bin\.csv: not a UTF-8 text file"):
         load_keyframes(bad)
+
+
+def test_each_keyframe_knows_its_line() -> None:
+    kf = parse_csv("# a tour\nt,pan_deg,tilt_deg\n0,0,0\n\n1,10,-90\n2,370,90\n", "tour.csv")
+    assert kf.lines == (3, 5, 6)
+    assert [kf.where(i) for i in range(3)] == ["tour.csv:3", "tour.csv:5", "tour.csv:6"]
+    assert parse_jsonl('\n{"t": 0, "q": [1, 0, 0, 0]}\n', "t.jsonl").lines == (2,)

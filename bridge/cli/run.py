@@ -182,10 +182,11 @@ def run_daemon(
         # from here on a SIGINT/SIGTERM is a stop request: one that comes while the rig is being set up or
         # the services started is taken as soon as the loop runs, which applies policy.shutdown at once
         stack.enter_context(handle_signals(daemon, reload))
-        start_daemon(daemon)
         enable_replay(daemon, tick_tolerance(cfg))
-        if source is not None:
-            open_hid(source)
+        # The socket and the services (the web console, a Zenoh session) start before the rig is set up:
+        # they take up to a second or two, and once setup has armed the servos' Bus Watchdog the loop must
+        # tick within its time (100 ms) or the servos stop. Messages meanwhile wait in the inbox, and a
+        # service that cannot start (an address in use) is reported before anything has moved.
         server = None
         if socket_enabled:
             path = socket_path if socket_path is not None else cfg.socket.resolved_path()
@@ -197,6 +198,9 @@ def run_daemon(
             stack.callback(server.close)
         for extension in extensions or ():
             extension(daemon, stack)
+        start_daemon(daemon)
+        if source is not None:
+            open_hid(source)
         daemon.tick_observers.extend(tick_observers or ())
         if telemetry is not None:
             tmp = stack.enter_context(atomic_output(telemetry, "--telemetry"))

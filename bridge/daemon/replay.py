@@ -134,8 +134,9 @@ def check_tour(keyframes: Keyframes, params: Params, source: str) -> None:
         joints, clamped = project(q, params.limits, previous)
         if clamped:
             pan, tilt = math.degrees(joints[0]), math.degrees(joints[1])
+            where = f"{source}:{keyframes.lines[i]}" if i < len(keyframes.lines) else source
             raise InputError(
-                f"{source}: keyframe {i + 1} (t={t:g}) points outside the joint limits "
+                f"{where}: keyframe {i + 1} (t={t:g}) points outside the joint limits "
                 f"(nearest reachable: pan {pan:.2f}, tilt {tilt:.2f} deg)"
             )
         previous = joints

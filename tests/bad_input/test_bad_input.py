@@ -220,7 +220,12 @@ KEYFRAME_CASES = {
     "span_beyond_float.csv": ": the keyframe times span more seconds than a float holds",
     "t_int_beyond_float.jsonl": ":1: t is not a finite number: an integer of 401 digits",
     "t_string.jsonl": ':1: t is not a number: "0.5"',
-    "tilt_up.csv": ": keyframe 2 (t=1) points outside the joint limits (nearest reachable: pan 0.00, tilt 85",
+    "tilt_up.csv": (
+        ":3: keyframe 2 (t=1) points outside the joint limits (nearest reachable: pan 0.00, tilt 85"
+    ),
+    "tilt_over_the_top.csv": (
+        ":3: tilt_deg 100 is outside [-90, 90] (tilt is elevation; looking back over the top is pan + 180)"
+    ),
     "truncated.jsonl": ":2: not valid JSON: Expecting property name enclosed in double quotes",
 }
 GENERATED_KEYFRAMES: dict[str, tuple[bytes, str]] = {

@@ -244,6 +244,35 @@ def test_print_config_shows_the_command_line_in_place_of_the_file(
     assert parse_config(out, "printed").socket.enabled is False
 
 
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.mark.parametrize("service", ["web", "remote"])
+def test_services_start_before_the_watchdog_is_armed(tmp_path: Path, sim: Sim, service: str) -> None:
+    # the web console's import and a Zenoh session take a second or more here; started after the rig's
+    # setup armed the servos' Bus Watchdog (100 ms), they made it trip before the loop's first tick
+    extra = (
+        ["--web", "0"]
+        if service == "web"
+        else ["--remote", "rigs/t", "--zenoh-listen", f"tcp/127.0.0.1:{_free_port()}"]
+    )
+    summary = tmp_path / "s.json"
+    proc = subprocess.run(
+        [*BRIDGE, "run", "--config", str(rig_config(tmp_path, sim)), "--no-socket", *extra, "--duration", "1",
+         "--summary", str(summary)],
+        capture_output=True, text=True, timeout=120, check=False,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert "Bus Watchdog tripped" not in proc.stderr
+    bus = json.loads(summary.read_text())["bus"]
+    assert (bus["watchdog_trips"], bus["setups"]) == (0, 1)
+
+
 def test_sighup_takes_the_safe_parameters_without_stopping(tmp_path: Path, sim: Sim) -> None:
     from bridge.frontend.ctl_client import CtlClient
 

@@ -98,7 +98,9 @@ def test_live_replay_refuses_an_unreachable_keyframe_before_opening_the_port(
         [*BRIDGE, "replay", str(tour), "--port", str(sim.path)], capture_output=True, text=True, check=False
     )
     assert proc.returncode == 2
-    assert proc.stderr.startswith(f"bridge: error: {tour}: keyframe 2 (t=1) points outside the joint limits")
+    assert proc.stderr.startswith(
+        f"bridge: error: {tour}:3: keyframe 2 (t=1) points outside the joint limits"
+    )
     from firmware_sim.dxl.control import ControlClient
 
     with ControlClient(sim.control_path) as c:

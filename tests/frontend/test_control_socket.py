@@ -260,7 +260,7 @@ def test_replay_over_the_socket_plays_and_stops(live: Live, tmp_path: Path) -> N
     with live.ctl() as c:
         reply = c.request({"cmd": "replay", "file": str(bad)})
         assert reply["ok"] is False
-        assert reply["error"].startswith(f"replay: {bad}: keyframe 1 (t=0) points outside the joint limits")
+        assert reply["error"].startswith(f"replay: {bad}:2: keyframe 1 (t=0) points outside the joint limits")
         missing = c.request({"cmd": "replay", "file": str(tmp_path / "none.csv")})
         assert missing["error"].startswith("replay: ")
         assert c.request({"cmd": "replay_stop"}) == {"ok": True, "stopped": False}
