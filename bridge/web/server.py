@@ -181,6 +181,7 @@ class WebConsole:
         self._closing = False
         self._lost_by_web = False
         self._count = 0
+        self._greeting = 0  # WebSockets open that have not said hello yet (bounded by max_clients too)
 
     # -- lifecycle (any thread) -------------------------------------------------------------------------
     @property
@@ -322,14 +323,19 @@ class WebConsole:
             self.stats.refused += 1
             log.warning("web console: refused %s: %s", request.remote, problem)
             return web.Response(status=403, text=f"refused: {problem}\n")
-        if len(self._pages) >= self.max_clients:
+        if len(self._pages) + self._greeting >= self.max_clients:  # pages yet to say hello count too
             self.stats.refused += 1
             return web.Response(
                 status=503, text=f"{self.max_clients} pages are connected (web.max_clients)\n"
             )
         ws = web.WebSocketResponse(heartbeat=HEARTBEAT_S, max_msg_size=MAX_MESSAGE, compress=False)
         await ws.prepare(request)
-        if not await self._hello(ws):
+        self._greeting += 1
+        try:
+            said_hello = await self._hello(ws)
+        finally:
+            self._greeting -= 1
+        if not said_hello:
             return ws
         self._count += 1
         page = _Page(ws, f"web:{request.remote}:{self._count}")
@@ -361,8 +367,11 @@ class WebConsole:
         return ws
 
     async def _hello(self, ws: web.WebSocketResponse) -> bool:
+        # one deadline for the whole wait: ws.receive's own timeout restarts with every heartbeat pong,
+        # so a client that answers pings and never says hello would stay connected
         try:
-            msg = await ws.receive(timeout=HELLO_TIMEOUT_S)
+            async with asyncio.timeout(HELLO_TIMEOUT_S):
+                msg = await ws.receive()
         except TimeoutError:
             await ws.close(code=CLOSE_HELLO, message=b"no hello")
             return False

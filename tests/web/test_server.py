@@ -207,6 +207,33 @@ def test_foreign_origins_and_rebound_host_names_are_refused(daemon: Daemon) -> N
         assert console.stats.refused == 3
 
 
+def test_a_page_that_answers_pings_but_never_says_hello_is_closed(
+    daemon: Daemon, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # aiohttp's receive timeout restarts with every heartbeat pong; the hello deadline must not
+    import bridge.web.server as server
+
+    monkeypatch.setattr(server, "HELLO_TIMEOUT_S", 0.8)
+    monkeypatch.setattr(server, "HEARTBEAT_S", 0.2)
+
+    async def scenario(port: int) -> None:
+        url = f"http://127.0.0.1:{port}/ws"
+        async with aiohttp.ClientSession() as s, s.ws_connect(url) as a, s.ws_connect(url) as b:
+            # two silent pages fill max_clients = 2 before either said hello
+            with pytest.raises(aiohttp.WSServerHandshakeError) as full:
+                await s.ws_connect(url)
+            assert full.value.status == 503
+            t0 = time.monotonic()
+            # the clients answer the server's pings meanwhile
+            got = await asyncio.gather(a.receive(timeout=5.0), b.receive(timeout=5.0))
+            waited = time.monotonic() - t0
+            assert [(m.type, m.data) for m in got] == [(aiohttp.WSMsgType.CLOSE, 4400)] * 2
+            assert 0.6 <= waited <= 2.5, waited
+
+    with serving(daemon, max_clients=2) as console:
+        asyncio.run(scenario(console.port))
+
+
 def test_the_first_message_must_be_hello(daemon: Daemon) -> None:
     async def scenario(port: int) -> None:
         async with aiohttp.ClientSession() as s, s.ws_connect(f"http://127.0.0.1:{port}/ws") as ws:
