@@ -16,6 +16,7 @@
 
 from __future__ import annotations
 
+import json
 import logging
 import queue
 import threading
@@ -56,11 +57,22 @@ _NAME_CHARS = frozenset("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ012
 
 
 def client_of(message: object) -> str:
-    """The lease name of a control message's sender: ``remote:`` + its ``client`` field."""
-    name = message.get("client") if isinstance(message, dict) else None
+    """The lease name of a control message's sender: ``remote:`` + its ``client`` field (without one,
+    ``remote:anonymous``). A ``client`` that is not a name is refused: ``ValueError`` naming the field
+    (taken for anonymous, every mistyped sender would share one lease)."""
+    if not isinstance(message, dict) or "client" not in message:
+        return CLIENT_PREFIX + "anonymous"
+    name = message["client"]
     if isinstance(name, str) and 0 < len(name) <= 64 and set(name) <= _NAME_CHARS:
         return CLIENT_PREFIX + name
-    return CLIENT_PREFIX + "anonymous"
+    cmd = message.get("cmd")
+    shown = (
+        json.dumps(name) if not isinstance(name, str) or len(name) <= 80 else json.dumps(name[:80]) + "..."
+    )
+    raise ValueError(
+        f"{cmd + ': ' if isinstance(cmd, str) and len(cmd) <= 32 else ''}field 'client' must be a name of "
+        f"1 to 64 letters, digits and - _ . : @, got {shown}"
+    )
 
 
 class GimbalService:
@@ -259,7 +271,10 @@ class GimbalService:
         if isinstance(msg, dict) and msg.get("cmd") == "watch":
             reply = {"ok": False, "error": f"watch: subscribe to {telemetry_key(self.key)} instead"}
         else:
-            reply = self._ask(msg, client_of(msg))
+            try:
+                reply = self._ask(msg, client_of(msg))
+            except ValueError as exc:
+                reply = {"ok": False, "error": str(exc)}
         if ident is not None:
             reply = {**reply, "id": ident}
         return reply

@@ -84,6 +84,13 @@ def test_control_messages_are_answered_by_the_loop(served: Served) -> None:
     assert refused == {"ok": False, "error": "home: control is held by remote:bob; request the lease"}
     [(_, bad)] = ask(served, "site/a", {"cmd": "goto", "pan_deg": "x", "client": "bob"})
     assert bad == {"ok": False, "error": "goto: field 'pan_deg' must be a number, got \"x\""}
+    [(_, misnamed)] = ask(served, "site/a", {"cmd": "home", "client": "bad name!", "id": 8})
+    assert misnamed == {
+        "ok": False,
+        "error": "home: field 'client' must be a name of 1 to 64 letters, digits and - _ . : @, "
+        'got "bad name!"',
+        "id": 8,
+    }
     [(_, w)] = ask(served, "site/a", {"cmd": "watch"})
     assert w == {"ok": False, "error": "watch: subscribe to site/a/telemetry instead"}
     reply = served.client.get("site/a/ctl", payload=b"{nope", timeout=3.0)
