@@ -587,12 +587,16 @@ class Daemon:
         """The ``state`` reply: the newest record plus the rig's limits and home."""
         rec = self.record(self.clock.monotonic())
         lim = self.params.limits
+
+        def deg(x: float) -> float:  # the config's degrees back (-60, not -59.99999999999999)
+            return round(math.degrees(x), 9) + 0.0
+
         rec["limits"] = {
-            "pan_deg": [math.degrees(lim.pan_tilt.pan_min), math.degrees(lim.pan_tilt.pan_max)],
-            "tilt_deg": [math.degrees(lim.pan_tilt.tilt_min), math.degrees(lim.pan_tilt.tilt_max)],
+            "pan_deg": [deg(lim.pan_tilt.pan_min), deg(lim.pan_tilt.pan_max)],
+            "tilt_deg": [deg(lim.pan_tilt.tilt_min), deg(lim.pan_tilt.tilt_max)],
         }
         if lim.has_roll:
-            rec["limits"]["roll_deg"] = [math.degrees(lim.roll_min), math.degrees(lim.roll_max)]
+            rec["limits"]["roll_deg"] = [deg(lim.roll_min), deg(lim.roll_max)]
         rec["home"] = joints_deg(self.params.home, self.has_roll)
         rec["config"] = self.config.source
         rec["pid"] = os.getpid()

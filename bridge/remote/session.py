@@ -93,7 +93,8 @@ def session_config(rcfg: RemoteConfig, *, what: str = "remote") -> zenoh.Config:
     if rcfg.zenoh_config:
         path = Path(rcfg.zenoh_config).expanduser()
         if not path.is_file():
-            raise InputError(f"{what}.zenoh_config: {rcfg.zenoh_config}: no such file")
+            why = "not a regular file" if path.exists() else "no such file"
+            raise InputError(f"{what}.zenoh_config: {rcfg.zenoh_config}: {why}")
         if path.stat().st_size > MAX_CONFIG_BYTES:  # Zenoh would read it whole
             raise InputError(
                 f"{what}.zenoh_config: {rcfg.zenoh_config}: larger than {MAX_CONFIG_BYTES} bytes"

@@ -409,7 +409,7 @@ class WebConsole:
             "modes": list(MAPPING_MODES),
             # a held, unmoving pointer resends its position this often, so the drag's idle end does not
             # end a drag whose button is still down
-            "keepalive_s": max(0.005, min(0.1, idle / 3.0)),
+            "keepalive_s": round(max(0.005, min(0.1, idle / 3.0)), 6),
             "heartbeat_s": HEARTBEAT_S,
             "telemetry_hz": 1.0 / self.telemetry_period,
         }

@@ -192,6 +192,7 @@ def test_bridge_ctl_commands(live: Live, capsys: pytest.CaptureFixture[str]) -> 
     assert bridge_main(["ctl", "--socket", sock, "state"]) == 0
     state = json.loads(capsys.readouterr().out)
     assert state["ok"] and "front" in state["state"]["presets"]
+    assert state["state"]["limits"] == {"pan_deg": [-170.0, 170.0], "tilt_deg": [-60.0, 85.0]}
 
 
 def test_an_unknown_preset_is_refused_and_moves_nothing(

@@ -37,6 +37,8 @@ def free_port() -> int:
          "--zenoh-connect and --zenoh-config need --remote"),
         (["run", "--port", NO_BUS, "--remote", "r", "--zenoh-config", "/nonexistent.json5"],
          "remote.zenoh_config: /nonexistent.json5: no such file"),
+        (["run", "--port", NO_BUS, "--remote", "r", "--zenoh-config", "/dev/zero"],
+         "remote.zenoh_config: /dev/zero: not a regular file"),
         (["operate", "--hid", "usage:mouse"], "the following arguments are required: --remote"),
         (["operate", "--remote", "r", "--hid", "bogus:1"], "bogus"),
         (["operate", "--remote", "r", "--client", "no spaces"], "argument --client: 'no spaces': a client"),
