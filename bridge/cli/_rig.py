@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import logging
 import signal
 import sys
@@ -84,8 +85,30 @@ def load_rig_config(args: argparse.Namespace) -> Config:
         path = default_config_path()
         cfg = load_config(path) if path is not None else Config()
     cfg = cfg.with_overrides(port=getattr(args, "port", None), baud=getattr(args, "baud", None))
+    protocol = getattr(args, "protocol", None)
+    if protocol is not None and protocol != cfg.bus.protocol:
+        cfg = dataclasses.replace(cfg, bus=dataclasses.replace(cfg.bus, protocol=protocol))
     check_input_device(cfg)
+    check_baud(cfg, from_option=getattr(args, "baud", None) is not None)
     return cfg
+
+
+def check_baud(cfg: Config, *, from_option: bool) -> None:
+    """The bus's baud must be one the servos can run at (a wrong one would only ever get no reply);
+    the error names ``--baud`` or the file and ``bus.baud``."""
+    from bridge.servo.control_table import X_BAUD_RATES, baud_supported
+
+    baud, protocol = cfg.bus.baud, cfg.bus.protocol
+    if baud_supported(baud, protocol):
+        return
+    where = "--baud" if from_option else f"{cfg.source}: bus.baud"
+    if protocol == 2:
+        rates = ", ".join(str(b) for b in sorted(X_BAUD_RATES.values()))
+        raise InputError(f"{where}: {baud} is not a baud rate of Protocol 2.0 servos ({rates})")
+    raise InputError(
+        f"{where}: {baud} is not a baud rate of Protocol 1.0 servos (2000000 / (n + 1) within 3 %: "
+        "1000000, 500000, 400000, 250000, 200000, 115200, 57600, 19200, 9600, ...)"
+    )
 
 
 def check_input_device(cfg: Config) -> None:

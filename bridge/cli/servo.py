@@ -51,7 +51,13 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
         "change its ID or baud (each change verified by a ping at the new setting).",
     )
     add_rig_args(p)
-    p.add_argument("--id", type=int_arg, required=True, metavar="ID", help="the servo's ID")
+    p.add_argument("--id", type=int_arg, metavar="ID", help="the servo's ID (required)")
+    p.add_argument(
+        "--protocol",
+        type=int,
+        choices=(1, 2),
+        help="Dynamixel protocol (overrides bus.protocol; 1: AX-series)",
+    )
     acts = p.add_subparsers(dest="action", metavar="ACTION", required=True)
     info = add_parser(acts, "info", help="the whole control table with units")
     info.add_argument("--json", action="store_true", help="one JSON object")
@@ -71,11 +77,25 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
     set_baud.add_argument("new", type=int_arg, metavar="N", help="bit/s")
     for q in (set_, reset, set_id, set_baud):
         q.add_argument("--force", action="store_true", help="switch torque off for an EEPROM write")
-    p.set_defaults(func=_run)
+    for q in (info, get, set_, reset, set_id, set_baud, acts.choices["reboot"]):
+        _options_after_the_action(q)
+    p.set_defaults(func=_run, servo_parser=p)
+
+
+def _options_after_the_action(q: argparse.ArgumentParser) -> None:
+    """``bridge servo info --port P --id 1`` as well as ``bridge servo --port P --id 1 info``: the
+    servo's options are taken after the action too (SUPPRESS: not given there, the earlier value stays)."""
+    hidden = argparse.SUPPRESS
+    q.add_argument("--config", metavar="FILE", default=hidden, help=hidden)
+    q.add_argument("--port", metavar="PATH", default=hidden, help=hidden)
+    q.add_argument("--baud", type=int_arg, metavar="N", default=hidden, help=hidden)
+    q.add_argument("--id", type=int_arg, metavar="ID", default=hidden, help=hidden)
+    q.add_argument("--protocol", type=int, choices=(1, 2), default=hidden, help=hidden)
 
 
 def _run(args: argparse.Namespace) -> int:
-
+    if args.id is None:
+        args.servo_parser.error("the following arguments are required: --id")
     cfg = load_rig_config(args)
     protocol = cfg.bus.protocol
     max_id = 252 if protocol == 2 else 253
@@ -112,7 +132,12 @@ def _act(args: argparse.Namespace, cfg: Config, link: DxlLink) -> int:
     sid = args.id
     number = link.ping(sid)
     if number is None:
-        raise DeviceError(f"no reply from ID {sid} at {_where(cfg, link)} (bridge scan --all-bauds finds it)")
+        other = 1 if link.protocol == 2 else 2
+        raise DeviceError(
+            f"no reply from ID {sid} at {_where(cfg, link)}, Protocol {link.protocol}.0 "
+            f"(`bridge scan --all-bauds --protocol {link.protocol}` finds it at another baud; "
+            f"an {'AX' if other == 1 else 'X'}-series servo needs --protocol {other})"
+        )
     if args.action == "reboot":
         return _reboot(link, sid)
     table = table_for(number, link.protocol)

@@ -25,6 +25,7 @@ __all__ = [
     "XM430_W350",
     "Item",
     "ModelTable",
+    "baud_supported",
     "decode_hardware_error",
     "find_item",
     "model_name",
@@ -145,6 +146,21 @@ X_BAUD_RATES: Mapping[int, int] = {
     6: 4_000_000,
     7: 4_500_000,
 }
+
+
+def baud_supported(baud: int, protocol: int) -> bool:
+    """Whether servos on ``protocol`` can run at ``baud``: Protocol 2.0 (X-series) one of its Baud Rate
+    register's rates; Protocol 1.0 (AX, MX, RX) 2 Mbit/s / (n + 1) for a register value n, within the
+    3 % the servos accept (57600 for n = 34, 115200 for n = 16), or MX's 2.25, 2.5 and 3 Mbit/s."""
+    if protocol == 2:
+        return baud in X_BAUD_RATES.values()
+    if baud <= 0:
+        return False
+    if baud in (2_250_000, 2_500_000, 3_000_000):
+        return True
+    n = round(2_000_000 / baud) - 1
+    return any(0 <= k <= 254 and abs(2_000_000 / (k + 1) - baud) <= 0.03 * baud for k in (n - 1, n, n + 1))
+
 
 # --- X-series -----------------------------------------------------------------------------------------
 

@@ -109,6 +109,10 @@ CONFIG_CASES = {
     "ax_on_protocol2.toml": "joints[0].model: AX-12A speaks Protocol 1 but bus.protocol is 2",
     "bool_baud.toml": "bus.baud: expected an integer, got true",
     "button_not_string.toml": "buttons.1: expected a string, got 5",
+    "odd_baud.toml": (
+        "bus.baud: 12345 is not a baud rate of Protocol 2.0 servos "
+        "(9600, 57600, 115200, 1000000, 2000000, 3000000, 4000000, 4500000)"
+    ),
     "curve.toml": "mapping.curve: 5.0 is above the maximum 4.0",
     "direction.toml": "joints[0].direction: must be 1 or -1, got 0",
     "duplicate_key.toml": "not valid TOML: Cannot overwrite a value (at line 4, column 15)",

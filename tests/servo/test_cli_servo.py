@@ -195,6 +195,13 @@ def test_protocol_1_servo(start_sim: SimFactory, tmp_path: Path, capsys: pytest.
         run(servo(cfg, "--id", "2", "set", "goal_position", "60deg"), capsys)[1]
         == "Goal Position = 205 (60.06 deg)\n"
     )
+    # without the config: --protocol 1 on the command line
+    assert (
+        run(
+            ["servo", "--port", str(sim.path), "--protocol", "1", "--id", "1", "get", "model_number"], capsys
+        )[1]
+        == "Model Number = 12\n"
+    )
     assert run(servo(cfg, "--id", "2", "reboot"), capsys) == (
         2,
         "",
@@ -208,8 +215,25 @@ def test_servo_errors(start_sim: SimFactory, tmp_path: Path, capsys: pytest.Capt
     assert run(servo(cfg, "--id", "8", "info"), capsys) == (
         1,
         "",
-        f"bridge: error: no reply from ID 8 at 1000000 bit/s on {sim.path} "
-        "(bridge scan --all-bauds finds it)\n",
+        f"bridge: error: no reply from ID 8 at 1000000 bit/s on {sim.path}, Protocol 2.0 "
+        "(`bridge scan --all-bauds --protocol 2` finds it at another baud; an AX-series servo needs "
+        "--protocol 1)\n",
+    )
+    # the options after the action work as before it
+    code, out, err = run(["servo", "info", "--port", str(sim.path), "--id", "1"], capsys)
+    assert (code, err) == (0, "") and out.startswith("ID 1: XL430-W250 (model number 1060), firmware 48")
+    assert run(["servo", "--port", str(sim.path), "get", "id", "--id", "2"], capsys) == (0, "ID = 2\n", "")
+    assert run(["servo", "--port", str(sim.path), "info"], capsys) == (
+        2,
+        "",
+        "bridge servo: error: the following arguments are required: --id (see 'bridge servo --help')\n",
+    )
+    # a baud no Dynamixel runs at: refused before the port is opened
+    assert run(["servo", "--port", str(sim.path), "--baud", "12345", "--id", "1", "info"], capsys) == (
+        2,
+        "",
+        "bridge: error: --baud: 12345 is not a baud rate of Protocol 2.0 servos "
+        "(9600, 57600, 115200, 1000000, 2000000, 3000000, 4000000, 4500000)\n",
     )
     assert run(servo(cfg, "--id", "300", "info"), capsys) == (
         2,
