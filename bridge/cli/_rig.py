@@ -183,15 +183,18 @@ def open_hid(src: HidrawSource, *, wait_for_it: bool = True) -> None:
 
 @contextlib.contextmanager
 def handle_signals(daemon: Daemon, reload: Callable[[], None] | None = None) -> Iterator[None]:
-    """SIGINT/SIGTERM stop the loop (its shutdown policy applies); SIGHUP calls ``reload``."""
+    """SIGINT/SIGTERM stop the loop (its shutdown policy applies); SIGHUP has the loop call ``reload``.
+
+    The handlers only raise flags the loop looks at: a handler runs in the main thread between two
+    bytecodes, possibly inside ``Event.wait`` holding the lock a wake-up or an inbox put would take."""
     previous: dict[int, Any] = {}
+    daemon.on_reload = reload
 
     def stop(signum: int, frame: FrameType | None) -> None:
-        daemon.request_stop(signal.Signals(signum).name)
+        daemon.request_stop(signal.Signals(signum).name, wake=False)
 
     def hup(signum: int, frame: FrameType | None) -> None:
-        if reload is not None:
-            reload()
+        daemon.request_reload()
 
     wanted: list[tuple[int, Callable[[int, FrameType | None], None]]] = [
         (signal.SIGINT, stop),

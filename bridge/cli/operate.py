@@ -166,7 +166,9 @@ def _run(args: argparse.Namespace) -> int:
 
 @contextlib.contextmanager
 def _stop_on_signals(stop: threading.Event) -> Iterator[list[int]]:
-    """SIGINT/SIGTERM set ``stop`` (the loop ends within a heartbeat); yields the signals received."""
+    """SIGINT/SIGTERM set ``stop`` (the loop ends within a heartbeat); yields the signals received.
+    Safe because the main thread never waits on ``stop`` (it only reads it): the handler's ``set`` takes
+    the event's lock, which a ``wait`` it interrupted would hold."""
     got: list[int] = []
 
     def handler(signum: int, frame: FrameType | None) -> None:

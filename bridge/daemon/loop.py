@@ -89,6 +89,11 @@ class TickInfo:
         return self.state.present
 
 
+#: The longest the loop waits at once, whatever the control rate: a stop or reload request from a signal
+#: handler, which cannot wake it, is seen within this.
+MAX_WAIT_S = 0.05
+
+
 def percentile(values: list[float], p: float) -> float:
     """The ``p``-th percentile (nearest rank) of ``values``; NaN when empty."""
     if not values:
@@ -236,6 +241,9 @@ class Daemon:
         self.op_handlers: dict[str, Callable[[Op, Request], dict[str, Any]]] = {}
         self.target_source: Callable[[float, State], tuple[list[Event], Params | None]] | None = None
         self.stop_reason: str | None = None
+        #: what SIGHUP does, called from the loop (``request_reload`` only raises a flag)
+        self.on_reload: Callable[[], None] | None = None
+        self._reload_requested = False
         self.last_reading: BusReading | None = None
         self.has_roll = config.has_roll
         self._process_time = process_time
@@ -253,11 +261,20 @@ class Daemon:
         self._hi = [j.max_rad for j in config.joints]
 
     # -- control from other threads -------------------------------------------------------------------
-    def request_stop(self, reason: str = "stop requested") -> None:
-        """Stop at the next iteration (safe from a signal handler or another thread)."""
+    def request_stop(self, reason: str = "stop requested", *, wake: bool = True) -> None:
+        """Stop at the next iteration. From another thread the loop is woken at once; a signal handler
+        passes ``wake=False``: it must take no lock (the main thread it interrupts may hold the one the
+        wake-up takes, inside ``Event.wait``: a deadlock), and the loop sees the request within
+        ``MAX_WAIT_S`` anyway."""
         if self.stop_reason is None:
             self.stop_reason = reason
-        self.inbox.wake()
+        if wake:
+            self.inbox.wake()
+
+    def request_reload(self) -> None:
+        """SIGHUP: :attr:`on_reload` runs in the loop, within ``MAX_WAIT_S`` (safe from a signal handler:
+        it only raises a flag)."""
+        self._reload_requested = True
 
     # -- start ----------------------------------------------------------------------------------------
     def open(self) -> BusReading:
@@ -292,9 +309,13 @@ class Daemon:
                 now = clock.monotonic()
                 if now >= end:
                     break
-                wait = min(next_tick, end) - now
+                wait = min(next_tick, end, now + MAX_WAIT_S) - now
                 if wait > 0:
                     self.driver.wait(wait)
+                if self._reload_requested:
+                    self._reload_requested = False
+                    if self.on_reload is not None:
+                        self.on_reload()  # puts a Reload into the inbox, taken below
                 items = self.driver.take()
                 now = clock.monotonic()
                 events, t_input = self._sort(items, now)

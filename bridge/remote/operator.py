@@ -189,7 +189,9 @@ def run_operator(
             next_status = now + status_every_s
         wait = min(next_hb, next_status if on_status is not None else end, end) - clock.monotonic()
         if source is None:
-            stop.wait(max(wait, 0.0))
+            # sleep, not stop.wait(): a signal handler sets stop, and Event.set takes the lock that this
+            # thread would hold inside wait (a deadlock); the flag is seen within 50 ms
+            clock.sleep(min(max(wait, 0.0), 0.05))
             continue
         got = source.wait(max(wait, 0.0))
         if not got and source.connected:

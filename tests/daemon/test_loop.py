@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
@@ -173,3 +174,37 @@ def test_a_restarted_reading_moves_target_and_command_there() -> None:
     rig.run(0.001)
     assert rig.daemon.state.target == (0.5, 0.1, 0.0)
     assert rig.daemon.state.command == (0.5, 0.1, 0.0)
+
+
+def test_the_signal_handlers_take_no_lock_and_the_loop_acts_on_them() -> None:
+    # A handler runs in the main thread between two bytecodes, possibly inside Event.wait holding the
+    # lock that a wake-up (Event.set) or an inbox put takes: it must only raise flags. (A SIGTERM that
+    # came there once left `bridge run` deadlocked.)
+    import os
+    import signal
+
+    from bridge.cli._rig import handle_signals
+
+    rig = make_rig()
+    woke: list[int] = []
+    put: list[object] = []
+    rig.daemon.inbox.wake = lambda: woke.append(1)  # type: ignore[method-assign]
+    rig.daemon.inbox.put = put.append  # type: ignore[method-assign]
+    reloads: list[float] = []
+    with handle_signals(rig.daemon, lambda: reloads.append(rig.clock.monotonic())):
+        os.kill(os.getpid(), signal.SIGHUP)
+        os.kill(os.getpid(), signal.SIGTERM)
+        assert (rig.daemon.stop_reason, woke, put, reloads) == ("SIGTERM", [], [], [])
+        rig.daemon.stop_reason = None
+        rig.run(0.02)  # the loop, not the handler, calls the reload
+    assert len(reloads) == 1 and reloads[0] <= 1000.0 + 0.0051
+
+
+def test_a_stop_request_without_a_wake_up_is_seen_within_max_wait_at_any_rate() -> None:
+    from bridge.daemon.loop import MAX_WAIT_S
+
+    cfg = dataclasses.replace(Config(), motion=dataclasses.replace(Config().motion, rate_hz=1.0))
+    rig = make_rig(cfg)
+    rig.call_at(1000.3, lambda: rig.daemon.request_stop("test", wake=False))
+    rig.daemon.run(10.0, shutdown=False)
+    assert rig.clock.monotonic() <= 1000.3 + MAX_WAIT_S + 1e-9
