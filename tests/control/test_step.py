@@ -328,21 +328,24 @@ events = st.one_of(
 def test_any_events_keep_commands_in_bounds(seq: list[tuple[float, list[object]]]) -> None:
     """Property: whatever comes in, every command is within the limits, the speed and acceleration
     bounds hold, and nothing is NaN or infinite."""
-    p = params()
-    d = Driver(p)
+    check_bounds(Driver(params()), seq)
+
+
+def check_bounds(d: Driver, seq: list[tuple[float, list[object]]], tol: float = 0.0) -> None:
+    """Send ``seq`` (clock steps and their events); after each step: command and target within the
+    limits (``tol`` rad), the speed and acceleration bounds, nothing NaN or infinite."""
+    p = d.p
     lo, hi = p.limits.lo, p.limits.hi
     prev = d.s.velocity
     for dt, evs in seq:
         d.send(*evs, dt=dt)
         c, v = d.s.command, d.s.velocity
         assert all(math.isfinite(x) for x in (*c, *v, *d.s.target))
-        assert all(a <= x <= b for x, a, b in zip(c, lo, hi, strict=True))
-        assert all(a <= x <= b for x, a, b in zip(d.s.target, lo, hi, strict=True))
+        assert all(a - tol <= x <= b + tol for x, a, b in zip(c, lo, hi, strict=True)), (c, lo, hi)
+        assert all(a - tol <= x <= b + tol for x, a, b in zip(d.s.target, lo, hi, strict=True))
         assert math.hypot(*v) <= p.max_speed * (1 + 1e-12)
-        assert (
-            math.hypot(*(a - b for a, b in zip(v, prev, strict=True)))
-            <= p.max_accel * dt * (1 + 1e-9) + 1e-15
-        )
+        dv = math.hypot(*(a - b for a, b in zip(v, prev, strict=True)))
+        assert dv <= p.max_accel * dt * (1 + 1e-9) + 1e-15
         prev = v
 
 
@@ -450,19 +453,7 @@ def test_any_rig_limits_and_events_keep_commands_in_bounds(
     every command and target is within the limits, the speed and acceleration bounds hold, and nothing
     is NaN or infinite."""
     p, start = rig
-    d = Driver(p, start)
-    lo, hi = p.limits.lo, p.limits.hi
-    prev = d.s.velocity
-    for dt, evs in seq:
-        d.send(*evs, dt=dt)
-        c, v = d.s.command, d.s.velocity
-        assert all(math.isfinite(x) for x in (*c, *v, *d.s.target))
-        assert all(a - 1e-12 <= x <= b + 1e-12 for x, a, b in zip(c, lo, hi, strict=True)), (c, lo, hi)
-        assert all(a - 1e-12 <= x <= b + 1e-12 for x, a, b in zip(d.s.target, lo, hi, strict=True))
-        assert math.hypot(*v) <= p.max_speed * (1 + 1e-12)
-        dv = math.hypot(*(a - b for a, b in zip(v, prev, strict=True)))
-        assert dv <= p.max_accel * dt * (1 + 1e-9) + 1e-15
-        prev = v
+    check_bounds(Driver(p, start), seq, tol=1e-12)
 
 
 def test_a_head_found_beyond_its_limits_starts_at_the_nearest_limit() -> None:

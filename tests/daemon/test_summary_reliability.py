@@ -5,6 +5,7 @@ control socket's ``stats`` reply."""
 from __future__ import annotations
 
 import json
+from typing import Any
 
 import pytest
 
@@ -49,13 +50,19 @@ def test_a_disconnect_is_a_gap_until_the_reconnect(rig: Rig) -> None:
     assert (bus["reconnects"], bus["setups"], bus["read_failures"]) == (1, 2, 50)
 
 
-def test_the_stats_reply_has_the_same_figures(rig: Rig) -> None:
+def stats_reply(rig: Rig) -> dict[str, Any]:
+    """The control socket's ``stats`` reply after 0.1 s of running (answered in the next 0.01 s)."""
     rig.run(0.1)
     req = Request({"cmd": "stats"}, client="test")
     rig.daemon.inbox.put(req)
     rig.run(0.01)
     reply = req.wait(0.0)
     assert reply is not None and reply["ok"] is True
+    return reply
+
+
+def test_the_stats_reply_has_the_same_figures(rig: Rig) -> None:
+    reply = stats_reply(rig)
     assert reply["stats"]["bus"]["reads"] == 20  # the 20 ticks of the first 0.1 s, before the reply
     assert reply["stats"]["read_gap_max_ms"] == pytest.approx(PERIOD * 1e3, abs=1e-6)
 
@@ -105,12 +112,7 @@ def test_samples_keep_the_newest_in_a_buffer_allocated_once() -> None:
 
 
 def test_without_input_the_latency_figures_are_null_and_the_reply_is_strict_json(rig: Rig) -> None:
-    rig.run(0.1)
-    req = Request({"cmd": "stats"}, client="test")
-    rig.daemon.inbox.put(req)
-    rig.run(0.01)
-    reply = req.wait(0.0)
-    assert reply is not None and reply["ok"] is True
+    reply = stats_reply(rig)
     stats = reply["stats"]
     assert stats["latency_count"] == 0
     assert (stats["latency_p50_ms"], stats["latency_p99_ms"], stats["latency_max_ms"]) == (None, None, None)
