@@ -254,12 +254,20 @@ def constrain_to_axis(p: Array | Sequence[float], axis: Array | Sequence[float])
     """Shoemake's ``ConstrainToAxis``: ``p`` projected onto the plane normal to ``axis``, normalized and
     flipped to ``z >= 0`` (the visible half). Arcballs between constrained points rotate about ``axis``
     only. If ``p`` lies on the axis: ``(1, 0, 0)`` for an axis along z, else ``(-a_y, a_x, 0)/|..|``.
-    ``axis`` need not be unit (zero raises ``ValueError``)."""
+    ``axis`` need not be unit (zero raises ``ValueError``).
+
+    The projection is taken twice (``o -= (a . o) a`` again): once, a point near the axis keeps a
+    component along it of a few ulps of ``|p|``, which the normalization magnifies by ``1/|o|``; the
+    second pass leaves a few ulps of ``|o|``, so arcballs between constrained points turn about ``axis``
+    to a few ulps however close to it the points are. The scalar and batch paths add in the same order.
+    """
     if not isinstance(p, np.ndarray) and not isinstance(axis, np.ndarray):
         ax, ay, az = _unit(axis, "constraint axis")
         px, py, pz = p
         d = ax * px + ay * py + az * pz
         ox, oy, oz = px - d * ax, py - d * ay, pz - d * az
+        d = ax * ox + ay * oy + az * oz
+        ox, oy, oz = ox - d * ax, oy - d * ay, oz - d * az
         n = _hypot(ox, oy, oz)
         if 0.0 < n < _TINY:
             # Subnormal components lose bits in the division: rescale exactly by a power of two first.
@@ -276,8 +284,10 @@ def constrain_to_axis(p: Array | Sequence[float], axis: Array | Sequence[float])
     A = _unit_batch(axis, "constraint axis")
     P = as_vecs(p, "ball points")
     P, A = np.broadcast_arrays(P, A)
-    D = inner(A, P)
-    O = P - D[..., None] * A
+    O = P
+    for _ in range(2):
+        D = A[..., 0] * O[..., 0] + A[..., 1] * O[..., 1] + A[..., 2] * O[..., 2]  # the scalar path's order
+        O = O - D[..., None] * A
     N = norm3(O)  # no underflow, like the scalar path
     tiny = (N > 0.0) & (N < _TINY)
     if np.any(tiny):

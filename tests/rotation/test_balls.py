@@ -8,7 +8,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from bridge.rotation import quaternion as qt
@@ -316,6 +316,7 @@ def test_constrain_to_axis_degenerate_point_on_the_axis() -> None:
 
 @settings(max_examples=100)
 @given(cursor, cursor, st.sampled_from([(1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0), (1.0, -2.0, 0.5)]))
+@example((0.0, 0.0), (0.4375, -0.8125), (1.0, -2.0, 0.5))  # near the axis: one projection pass was not enough
 def test_constrained_arcball_turns_about_the_axis_only(
     a: tuple[float, float], b: tuple[float, float], axis: qt.Vec3
 ) -> None:
