@@ -181,6 +181,8 @@ def _line(rec: dict[str, Any]) -> str:
         flags.append("FAULT " + ",".join(rec.get("faulted", [])))
     if rec.get("input") != "ok":
         flags.append("input " + str(rec.get("input")))
+    if rec.get("trackball") == "waiting":
+        flags.append("trackball waiting")
     if rec.get("bus") != "ok":
         flags.append("bus " + str(rec.get("bus")))
     return (

@@ -61,8 +61,7 @@ def events_of(batch: InputBatch) -> list[Event]:
 
 class InputDriver(Protocol):
     inbox: Inbox
-    #: whether the trackball is there (``None``: no HID source); the state's ``input`` says ``lost``
-    #: while it is not, from the start on (a source that waits for its device)
+    #: whether the trackball is there (``None``: no HID source): the state's ``trackball``
     connected: bool | None
 
     def start(self) -> None: ...
@@ -93,7 +92,7 @@ class ThreadedInput:
         self._stop = stop_event if stop_event is not None else threading.Event()
         self._thread: threading.Thread | None = None
         self.error: BaseException | None = None
-        self.connected: bool | None = None
+        self.connected: bool | None = None if source is None else source.connected
 
     def start(self) -> None:
         if self.source is None or self._thread is not None:
@@ -145,7 +144,7 @@ class DirectInput:
         self.source = source
         self.clock = clock
         self.inbox = inbox if inbox is not None else Inbox()
-        self.connected: bool | None = None
+        self.connected: bool | None = None if source is None else source.connected
 
     def start(self) -> None:
         """Nothing to start: the loop drives the source."""

@@ -89,6 +89,8 @@ class TickInfo:
         return self.state.present
 
 
+_TRACKBALL = {True: "connected", False: "waiting", None: "none"}
+
 #: The longest the loop waits at once, whatever the control rate: a stop or reload request from a signal
 #: handler, which cannot wake it, is seen within this.
 MAX_WAIT_S = 0.05
@@ -581,8 +583,10 @@ class Daemon:
             "hold": s.hold,
             "fault_hold": s.fault_hold,
             "faulted": sorted(self.config.joints[i].name for i in s.faulted),
-            # lost: input was lost, or the trackball has not been found since the start
-            "input": "ok" if s.input_ok and getattr(self.driver, "connected", None) is not False else "lost",
+            "input": "ok" if s.input_ok else "lost",
+            # the daemon's own trackball: connected, waiting (not found since the start, or unplugged),
+            # or none (this daemon reads no trackball: web, remote or socket input only)
+            "trackball": _TRACKBALL[getattr(self.driver, "connected", None)],
             "bus": "ok" if bus_ok else "down",
             "dragging": s.cursor.dragging,
             "rate_hz": summary_rate if self.stats.ticks else 0.0,

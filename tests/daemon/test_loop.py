@@ -7,8 +7,11 @@ import math
 
 import pytest
 
+from bridge.clock import FakeClock
 from bridge.config import Config
 from bridge.control.events import Goto, Present
+from bridge.daemon.loop import Daemon
+from bridge.servo.fake import FakeServoBus
 from tests.daemon.conftest import SLIM_SPEC, Rig, config, make_rig, slim, with_policy
 
 PERIOD = 1.0 / 200.0
@@ -113,14 +116,25 @@ def test_input_lost_hold_then_resumed() -> None:
     assert not s.cursor.dragging
 
 
-def test_a_trackball_missing_at_start_is_input_lost_until_it_comes() -> None:
+def test_the_state_says_whether_the_trackball_is_there() -> None:
     rig = make_rig(plugged=False)
     rig.run(0.5)
-    assert rig.daemon.status()["input"] == "lost"
+    assert rig.daemon.status()["trackball"] == "waiting"  # not found since the start
     rig.call_at(1000.6, lambda: rig.backend.add_device(SLIM_SPEC))
     rig.run(2.0)  # found at the next rescan of the backoff (0.1, 0.2, 0.4, 0.8 s)
-    assert rig.daemon.status()["input"] == "ok"
+    assert rig.daemon.status()["trackball"] == "connected"
     assert rig.daemon.state.target == (0.0, 0.0, 0.0)  # nothing moved meanwhile
+    assert make_rig().daemon.status()["trackball"] == "connected"  # plugged in from the start
+
+
+def test_a_daemon_without_a_trackball_says_none() -> None:
+    from bridge.daemon.inputs import ThreadedInput
+
+    cfg = Config()
+    clock = FakeClock(0.0)
+    d = Daemon(cfg, FakeServoBus(cfg.joints, clock), ThreadedInput(None), clock)
+    d.open()
+    assert (d.status()["trackball"], d.status()["input"]) == ("none", "ok")
 
 
 def test_input_lost_neutral_glides_home_after_the_timeout() -> None:
