@@ -520,11 +520,24 @@ class Daemon:
         tick: bool,
         t_input: float | None = None,
     ) -> None:
-        """Step ``events`` (after the reading the last bus transaction brought) and write the goals; at a
-        tick the goals go out with the read of the next reading in one bus transaction (``cycle``)."""
+        """Step ``events`` (after the newest reading) and write the goals. A tick senses first: it reads
+        the servos, takes what came in while the read was on the wire (so a report that arrived then is
+        in this tick's write, not one after it), steps, and writes. The bus is half duplex: in the other
+        order (the goals and the read in one transaction) a report arriving during the transaction
+        waited for all of it, then for a write of its own (input-to-wire p99 1.05 ms against 0.8-0.9 ms
+        this way, docs/daemon.md)."""
         params = self.params
         if reading is not None:
             self._take_reading(reading)
+        if tick:
+            # sense first: the tick's read, then whatever came in while it was on the wire joins this step
+            self._take_reading(self.bus.read())
+            late = self.driver.take()
+            if late:
+                more, t_late = self._sort(late, now)
+                events = [*events, *more]
+                if t_input is None:
+                    t_input = t_late
         got = self._unstepped
         if got is not None:
             self._unstepped = None
@@ -544,17 +557,15 @@ class Daemon:
                 if not self._lo[i] - 1e-9 <= g <= self._hi[i] + 1e-9:
                     self.stats.limit_violations += 1
         if tick:
-            if goals is not None and t_input is not None and cmd.target_changed:
-                # input stepped with the tick: its goals are the first bytes this transaction writes
-                self.stats.latency.append(self.clock.monotonic() - t_input)
-            new = self.bus.cycle(goals) if goals is not None else self.bus.read()
-            if goals is not None:
+            if goals is not None and self.bus.write_goals(goals):
+                if t_input is not None and cmd.target_changed:
+                    self.stats.latency.append(self.clock.monotonic() - t_input)
                 self.stats.writes += 1
                 self._last_written = goals
-                if new.positions is not None and state.started and not state.faulted:
-                    err = max(abs(g - p) for g, p in zip(goals, new.positions, strict=True))
+                pres = self.last_reading.positions if self.last_reading is not None else None
+                if pres is not None and state.started and not state.faulted:
+                    err = max(abs(g - p) for g, p in zip(goals, pres, strict=True))
                     self.stats.worst_tracking = max(self.stats.worst_tracking, err)
-            self._take_reading(new)
         elif goals is not None and (cmd.target_changed or got is not None) and self.bus.write_goals(goals):
             self.stats.writes += 1
             self._last_written = goals

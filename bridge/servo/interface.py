@@ -12,8 +12,9 @@ Joints are addressed by their index in the config's ``[[joints]]`` list (config 
   port is gone retries the connection when a retry is due (never blocking for a whole backoff). A
   reading with ``restarted`` set means setup ran again (reconnect, reboot, watchdog recovery): the
   servos may have moved, and the loop restarts target and command from ``positions``.
-- ``cycle(angles)`` is ``write_goals`` then ``read`` in one bus transaction (the loop's tick): the
-  Sync Write and the Fast Sync Read go out in one write; the reading is the state after the goals.
+- ``cycle(angles)`` is ``write_goals`` then ``read`` in one bus transaction: the Sync Write and the
+  Fast Sync Read go out in one write; the reading is the state after the goals. (The daemon's tick
+  reads first, then writes: a report that arrives during the read joins that tick's goals.)
 - ``hold()`` makes every goal the present position; ``torque_off()`` switches every torque off.
 """
 
