@@ -200,7 +200,7 @@ def zenoh_alone(n: int = 1500) -> tuple[float, float]:
     sub = session.declare_subscriber("bench/z", on)
     subprocess.run([sys.executable, "-c", PUBLISHER, f"tcp/127.0.0.1:{port}", str(n)], check=True, timeout=60)
     done.wait(5.0)
-    sub.undeclare()  # type: ignore[no-untyped-call]
+    sub.undeclare()  # type: ignore[no-untyped-call]  # zenoh's stub leaves undeclare() unannotated
     close_session(session)
     warm = lat[100:]
     return pct(warm, 50) * 1e3, pct(warm, 99) * 1e3

@@ -68,7 +68,7 @@ def TestOneInput(data: bytes) -> None:
     try:
         ev = decode(layout, report, pad_short=pad)
     except ReportError:
-        pass
+        pass  # the decoder's documented refusal: nothing more to check
     else:
         _check(ev, layout)
     chunks = split_reports(layout, report)

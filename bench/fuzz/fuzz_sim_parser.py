@@ -73,7 +73,7 @@ def TestOneInput(data: bytes) -> None:
     try:
         blocks = p2.decode_fast_status(body, _BLOCKS[sel >> 5])
     except p2.PacketError:
-        pass
+        pass  # the strict decoder's documented refusal: nothing more to check
     else:
         assert [len(b.params) for b in blocks] == list(_BLOCKS[sel >> 5])
 

@@ -74,7 +74,7 @@ def TestOneInput(data: bytes) -> None:
     try:
         st = p2.decode_status(body)
     except p2.PacketError:
-        pass
+        pass  # the decoder's documented refusal: the framer below still runs on the same bytes
     else:
         assert st.servo_id == body[4] and 0 <= st.error <= 0xFF and len(st.params) <= len(body) - 11
 

@@ -528,7 +528,7 @@ def daemon(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Daemon]:
             if d.request(b'{"cmd": "state"}')["ok"]:
                 break
         except OSError:
-            pass
+            pass  # the socket is not served yet: ask again until the deadline
         assert time.monotonic() < deadline, "bridge run did not serve its socket"
         time.sleep(0.1)
     yield d

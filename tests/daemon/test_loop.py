@@ -190,7 +190,7 @@ def test_a_restarted_reading_moves_target_and_command_there() -> None:
     assert rig.daemon.state.command == (0.5, 0.1, 0.0)
 
 
-def test_the_signal_handlers_take_no_lock_and_the_loop_acts_on_them() -> None:
+def test_the_signal_handlers_take_no_lock_and_the_loop_acts_on_them(monkeypatch: pytest.MonkeyPatch) -> None:
     # A handler runs in the main thread between two bytecodes, possibly inside Event.wait holding the
     # lock that a wake-up (Event.set) or an inbox put takes: it must only raise flags. (A SIGTERM that
     # came there once left `bridge run` deadlocked.)
@@ -202,8 +202,8 @@ def test_the_signal_handlers_take_no_lock_and_the_loop_acts_on_them() -> None:
     rig = make_rig()
     woke: list[int] = []
     put: list[object] = []
-    rig.daemon.inbox.wake = lambda: woke.append(1)  # type: ignore[method-assign]
-    rig.daemon.inbox.put = put.append  # type: ignore[method-assign]
+    monkeypatch.setattr(rig.daemon.inbox, "wake", lambda: woke.append(1))
+    monkeypatch.setattr(rig.daemon.inbox, "put", put.append)
     reloads: list[float] = []
     with handle_signals(rig.daemon, lambda: reloads.append(rig.clock.monotonic())):
         os.kill(os.getpid(), signal.SIGHUP)

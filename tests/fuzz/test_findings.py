@@ -222,7 +222,7 @@ def test_web_message_nested_too_deep_is_answered() -> None:
         async with aiohttp.ClientSession() as s, s.ws_connect(f"http://127.0.0.1:{port}/ws") as ws:
             await ws.send_json({"cmd": "hello"})
             while json.loads((await ws.receive(timeout=5.0)).data).get("type") != "hello":
-                pass
+                pass  # skip what comes before the hello reply (telemetry)
             await ws.send_str(DEEP)
             while True:
                 reply = json.loads((await ws.receive(timeout=5.0)).data)
