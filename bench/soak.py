@@ -236,6 +236,7 @@ def soak(
             bus=dataclasses.replace(cfg.bus, port=str(sim.path), usb_latency_ms=usb_latency_ms),
             motion=dataclasses.replace(cfg.motion, rate_hz=rate_hz),
             input=dataclasses.replace(cfg.input, device="047d:2041"),
+            socket=dataclasses.replace(cfg.socket, enabled=False),
         )
         backend = FakeHidBackend()
         path = backend.add_device(
@@ -271,8 +272,6 @@ def soak(
             cfg,
             hid="047d:2041",
             duration=seconds,
-            socket_path=None,
-            socket_enabled=False,
             telemetry=None,
             summary=summary_path,
             hid_backend=backend,

@@ -277,8 +277,6 @@ def _run_in_process(cfg: Any, duration: float, telemetry: Path) -> dict[str, Any
             cfg,
             hid=cfg.input.device,
             duration=duration,
-            socket_path=Path(cfg.socket.path),
-            socket_enabled=True,
             telemetry=telemetry,
             summary=result_file,
             hid_backend=backend,

@@ -14,10 +14,10 @@ recorded is kept, and OUT never holds half a line.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import logging
 import math
-from pathlib import Path
 from typing import Any
 
 from ._one_line import add_parser
@@ -96,6 +96,8 @@ class Recorder:
 
 def _run(args: argparse.Namespace) -> int:
     cfg = load_rig_config(args)
+    if args.socket:
+        cfg = dataclasses.replace(cfg, socket=dataclasses.replace(cfg.socket, path=args.socket))
     out = check_output_path(args.out, "OUT")
     if args.hid is not None:
         from bridge.hid.select import parse_selector
@@ -116,8 +118,6 @@ def _run(args: argparse.Namespace) -> int:
                 cfg,
                 hid=args.hid if args.hid is not None else cfg.input.device,
                 duration=args.duration,
-                socket_path=Path(args.socket) if args.socket else None,
-                socket_enabled=cfg.socket.enabled,
                 telemetry=None,
                 summary=None,
                 config_path=args.config,

@@ -94,15 +94,17 @@ def _run(args: argparse.Namespace) -> int:
     telemetry = None if args.telemetry is None else check_output_path(args.telemetry, "--telemetry")
     summary = None if args.summary is None else check_output_path(args.summary, "--summary")
     extensions = [ext for hook in SERVICE_HOOKS if (ext := hook(args, cfg)) is not None]
+    cfg = with_options(
+        args, cfg
+    )  # the configuration this run uses: --print-config shows it, the run takes it
     if args.print_config:
-        sys.stdout.write(dump_config(with_options(args, cfg)))
+        sys.stdout.write(dump_config(cfg))
         return 0
+    no_trackball = args.hid is None and getattr(args, "no_default_hid", False)  # --remote without --hid
     return run_daemon(
         cfg,
-        hid=args.hid or (None if getattr(args, "no_default_hid", False) else cfg.input.device),
+        hid=None if no_trackball else cfg.input.device,
         duration=args.duration,
-        socket_path=None if args.no_socket else (Path(args.socket) if args.socket else None),
-        socket_enabled=not args.no_socket and cfg.socket.enabled,
         telemetry=telemetry,
         summary=summary,
         config_path=args.config,
@@ -137,8 +139,6 @@ def run_daemon(
     *,
     hid: str | None,
     duration: float | None,
-    socket_path: Path | None,
-    socket_enabled: bool,
     telemetry: Path | None,
     summary: Path | None,
     config_path: str | None = None,
@@ -188,8 +188,8 @@ def run_daemon(
         # tick within its time (100 ms) or the servos stop. Messages meanwhile wait in the inbox, and a
         # service that cannot start (an address in use) is reported before anything has moved.
         server = None
-        if socket_enabled:
-            path = socket_path if socket_path is not None else cfg.socket.resolved_path()
+        if cfg.socket.enabled:
+            path = cfg.socket.resolved_path()
             server = ControlSocketServer(path, driver.inbox, daemon.hub, mode=cfg.socket.mode)
             try:
                 server.start()

@@ -14,6 +14,7 @@ Input is the control socket's ``goto`` (exact, and timed by the test) except in 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import signal
@@ -564,6 +565,7 @@ def test_trackball_unplugged_and_replugged(tmp_path: Path, sim: Sim) -> None:
     from bridge.hid import fake
 
     cfg = load_config(write_config(tmp_path, sim))
+    cfg = dataclasses.replace(cfg, socket=dataclasses.replace(cfg.socket, enabled=False))
     backend = fake.FakeHidBackend()
     spec = fake.FakeDeviceSpec(SLIMBLADE_DESCRIPTOR, 0x047D, 0x2041, product="SlimBlade Trackball")
     path = backend.add_device(spec)
@@ -630,7 +632,7 @@ def test_trackball_unplugged_and_replugged(tmp_path: Path, sim: Sim) -> None:
     th = threading.Thread(target=script, daemon=True)
     th.start()
     code = run_daemon(
-        cfg, hid="047d:2041", duration=30.0, socket_path=None, socket_enabled=False,
+        cfg, hid="047d:2041", duration=30.0,
         telemetry=tmp_path / "tel.csv", summary=tmp_path / "summary.json", hid_backend=backend,
         extensions=[capture], tick_observers=[observe],
     )  # fmt: skip
