@@ -102,6 +102,19 @@ def case_files(kind: str) -> list[str]:
     return sorted(p.name for p in (HERE / kind).iterdir())
 
 
+def case(
+    kind: str, name: str, cases: dict[str, str], generated: dict[str, tuple[bytes, str]], work: Path
+) -> tuple[Path, str]:
+    """The file of case ``name`` and the error it must get: a file of ``HERE/kind``, or one generated
+    into ``work`` (too big for git)."""
+    if name in generated:
+        data, message = generated[name]
+        path = work / name
+        path.write_bytes(data)
+        return path, message
+    return HERE / kind / name, cases[name]
+
+
 # -- configs: bridge run / replay / record / servo set -----------------------------------------------------
 
 CONFIG_CASES = {
@@ -186,12 +199,7 @@ CONFIG_RUNS = [
 def test_bad_config_moves_nothing(
     name: str, command: str, sim: Sim, work: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    if name in GENERATED_CONFIGS:
-        text, message = GENERATED_CONFIGS[name]
-        path = work / name
-        path.write_bytes(text)
-    else:
-        path, message = HERE / "configs" / name, CONFIG_CASES[name]
+    path, message = case("configs", name, CONFIG_CASES, GENERATED_CONFIGS, work)
     argv = servo_commands(str(path), sim, work)[command]
     if name == "empty_port.toml":  # --port would override the key under test
         i = argv.index("--port")
@@ -253,12 +261,7 @@ def test_every_keyframe_file_is_a_case() -> None:
 def test_bad_keyframes_move_nothing(
     name: str, sim: Sim, good_config: Path, work: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    if name in GENERATED_KEYFRAMES:
-        text, message = GENERATED_KEYFRAMES[name]
-        path = work / name
-        path.write_bytes(text)
-    else:
-        path, message = HERE / "keyframes" / name, KEYFRAME_CASES[name]
+    path, message = case("keyframes", name, KEYFRAME_CASES, GENERATED_KEYFRAMES, work)
     before = bytes_in(sim)
     argv = ["replay", str(path), "--config", str(good_config), "--telemetry", str(work / "t.csv")]
     code, out, err = run(bridge_cli.main, argv, capsys)
@@ -419,12 +422,7 @@ def test_every_descriptor_file_is_a_case() -> None:
 
 @pytest.mark.parametrize("name", sorted(DESCRIPTOR_CASES) + sorted(GENERATED_DESCRIPTORS))
 def test_bad_descriptor_files(name: str, work: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    if name in GENERATED_DESCRIPTORS:
-        data, message = GENERATED_DESCRIPTORS[name]
-        path = work / name
-        path.write_bytes(data)
-    else:
-        path, message = HERE / "descriptors" / name, DESCRIPTOR_CASES[name]
+    path, message = case("descriptors", name, DESCRIPTOR_CASES, GENERATED_DESCRIPTORS, work)
     for command in (["describe"], ["describe", "--json"], ["decode", "--quirks", "056e:010c"]):
         reports = ["00 00 00"] if command[0] == "decode" else []
         code, out, err = run(bridge_cli.main, ["hid", *command, "--descriptor", str(path), *reports], capsys)

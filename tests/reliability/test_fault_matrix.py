@@ -64,11 +64,14 @@ def ms(seconds: float) -> str:
     return f"{seconds * 1e3:.0f} ms"
 
 
-def check_ran(done: Finished) -> None:
-    """Exit 0 after SIGTERM, no traceback, every goal inside the limits."""
+def check_ran(done: Finished) -> dict[str, Any]:
+    """Exit 0 after SIGTERM, no traceback, every goal inside the limits; the summary's bus counters."""
     assert done.code == 0, done.log[-5:]
     assert not done.tracebacks(), done.log
     done.check_limits()
+    assert done.summary is not None
+    bus: dict[str, Any] = done.summary["bus"]
+    return bus
 
 
 def targets_only(rows: list[list[float]], allowed: list[tuple[float, float]]) -> None:
@@ -127,9 +130,7 @@ def test_status_crc_corruption(tmp_path: Path, sim: Sim, rate: float) -> None:
         b.arrive(10.0, 5.0)
     finally:
         done = b.finish()
-    check_ran(done)
-    assert done.summary is not None
-    bus = done.summary["bus"]
+    bus = check_ran(done)
     assert 0 < bus["read_failures"] <= corrupted  # a corrupt reply fails one read at most
     assert bus["reconnects"] == 0 and bus["setups"] == 1
     targets_only(done.rows, [(0.0, 0.0), (20.0, 10.0), (-30.0, -10.0), (40.0, 25.0), (10.0, 5.0)])
@@ -157,9 +158,7 @@ def test_dropped_replies(tmp_path: Path, sim: Sim) -> None:
         b.arrive(0.0, 0.0)
     finally:
         done = b.finish()
-    check_ran(done)
-    assert done.summary is not None
-    bus = done.summary["bus"]
+    bus = check_ran(done)
     assert 0 < bus["read_failures"] <= dropped and bus["timeouts"] >= bus["read_failures"] - bus.get(
         "corrupt", 0
     )
@@ -195,9 +194,7 @@ def test_replies_later_than_the_timeout(tmp_path: Path, sim: Sim) -> None:
         b.arrive(-10.0, 5.0)
     finally:
         done = b.finish()
-    check_ran(done)
-    assert done.summary is not None
-    bus = done.summary["bus"]
+    bus = check_ran(done)
     assert bus["timeouts"] > 0 and bus["reconnects"] == 0
     targets_only(done.rows, [(0.0, 0.0), (120.0, 0.0), (-10.0, 5.0)])
     lagging = [r for r in b.records if t_on + 0.15 < r.t < t_off and r.present is not None]
@@ -225,9 +222,7 @@ def test_garbage_bytes_on_the_bus(tmp_path: Path, sim: Sim) -> None:
         b.arrive(0.0, 0.0)
     finally:
         done = b.finish()
-    check_ran(done)
-    assert done.summary is not None
-    bus = done.summary["bus"]
+    bus = check_ran(done)
     assert garbage > 100 and bus["reconnects"] == 0
     targets_only(done.rows, [(0.0, 0.0), (-60.0, 30.0)])
     report(
@@ -308,9 +303,7 @@ def test_overheating_on_one_servo_policy_reboot(tmp_path: Path, sim: Sim) -> Non
         assert peek(sim, 2, HARDWARE_ERROR) == 0
     finally:
         done = b.finish()
-    check_ran(done)
-    assert done.summary is not None
-    bus = done.summary["bus"]
+    bus = check_ran(done)
     assert (bus["hardware_errors"], bus["reboots"], bus["watchdog_trips"]) == (1, 1, 0)
     targets_only(done.rows, [(0.0, 0.0), (20.0, 10.0), back.target, (-20.0, -5.0)])
     report(
@@ -371,9 +364,7 @@ def test_bus_watchdog_trips_when_the_host_stalls(tmp_path: Path, sim: Sim) -> No
         b.arrive(-10.0, 0.0)
     finally:
         done = b.finish()
-    check_ran(done)
-    assert done.summary is not None
-    bus = done.summary["bus"]
+    bus = check_ran(done)
     assert (bus["watchdog_trips"], bus["reconnects"]) == (1, 0)
     targets_only(done.rows, [(0.0, 0.0), (150.0, 0.0), back.target, (-10.0, 0.0)])
     report(
@@ -398,9 +389,7 @@ def test_the_bus_vanishes_for_two_seconds(tmp_path: Path, sim: Sim) -> None:
         b.arrive(0.0, 0.0)
     finally:
         done = b.finish()
-    check_ran(done)
-    assert done.summary is not None
-    bus = done.summary["bus"]
+    bus = check_ran(done)
     assert bus["reconnects"] == 1 and bus["setups"] == 2
     targets_only(done.rows, [(0.0, 0.0), (120.0, 0.0), back.target])
     report(

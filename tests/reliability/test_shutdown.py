@@ -17,7 +17,14 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from tests.reliability.harness import BUS_WATCHDOG, TORQUE_ENABLE, sim_stats, start_bridge, write_config
+from tests.reliability.harness import (
+    BUS_WATCHDOG,
+    TORQUE_ENABLE,
+    Bridge,
+    sim_stats,
+    start_bridge,
+    write_config,
+)
 from tests.servo.conftest import Sim, launch
 
 EXIT_BUDGET_S = 0.2
@@ -57,6 +64,17 @@ def read_back(sim: Sim) -> list[tuple[int, int]]:
 @settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @example(delay=0.0, sig=signal.SIGINT, policy="torque_off")
 @example(delay=3.0, sig=signal.SIGINT, policy="hold")
+def stop_with(b: Bridge, sig: int) -> float:
+    """Send ``sig``; the seconds until the daemon exited, which must be with 0 within the budget."""
+    t_sig = time.monotonic()
+    b.proc.send_signal(sig)
+    code = b.proc.wait(10)
+    took = time.monotonic() - t_sig
+    assert code == 0, b.log[-5:]
+    assert took < EXIT_BUDGET_S, f"exit took {took * 1e3:.0f} ms"
+    return took
+
+
 @given(
     delay=st.floats(min_value=0.0, max_value=3.0),
     sig=st.sampled_from([signal.SIGTERM, signal.SIGINT]),
@@ -73,14 +91,9 @@ def test_a_signal_at_any_moment_stops_it_cleanly(
         t_steer = b.wait_log("steering (")
         b.goto(150.0 if delay < 1.5 else -150.0, 60.0)  # goals change every tick from here
         time.sleep(max(0.0, t_steer + delay - time.monotonic()))  # the random moment
-        t_sig = time.monotonic()
-        b.proc.send_signal(sig)
-        code = b.proc.wait(10)
-        took = time.monotonic() - t_sig
+        took = stop_with(b, sig)
     finally:
         b.kill()
-    assert code == 0, b.log[-5:]
-    assert took < EXIT_BUDGET_S, f"exit took {took * 1e3:.0f} ms"
     assert not any("Traceback" in line for _, line in b.log)
     wire = sim_stats(sim)
     assert {k: wire[k] for k in WIRE} == dict.fromkeys(WIRE, 0)  # only whole packets
@@ -103,14 +116,9 @@ def test_a_signal_while_the_rig_is_being_set_up(tmp_path: Path, sim: Sim, sig: i
     b = start_bridge(tmp_path, write_config(tmp_path, sim, policy={"shutdown": "torque_off"}), wait=False)
     try:
         b.wait_log(moment)
-        t_sig = time.monotonic()
-        b.proc.send_signal(sig)
-        code = b.proc.wait(10)
-        took = time.monotonic() - t_sig
+        stop_with(b, sig)
     finally:
         b.kill()
-    assert code == 0, b.log[-5:]
-    assert took < EXIT_BUDGET_S, f"exit took {took * 1e3:.0f} ms"
     assert b.has_log(f"shutdown ({signal.Signals(sig).name}): torque off")
     wire = sim_stats(sim)
     assert {k: wire[k] for k in WIRE} == dict.fromkeys(WIRE, 0)
