@@ -87,7 +87,7 @@ def TestOneInput(data: bytes) -> None:
         return
     _check(kf, interp)
     try:
-        check_tour(kf, _PARAMS, name)
+        check_tour(kf, _PARAMS)
     except InputError as exc:
         assert "\n" not in str(exc), str(exc)
 

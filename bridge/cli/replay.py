@@ -223,7 +223,7 @@ def _live(args: argparse.Namespace) -> int:
     cfg = load_rig_config(args)
     keyframes = load_keyframes(args.file)
     params = params_from_config(cfg)
-    check_tour(keyframes, params, args.file)
+    check_tour(keyframes, params)
     tour = Tour(keyframes, args.interp)
     _warn_outside_limits(tour, params, args.file)
     approach = math.radians(args.approach_speed if args.approach_speed else cfg.motion.approach_speed_deg_s)

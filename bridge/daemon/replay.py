@@ -127,16 +127,15 @@ class ReplayRun:
         return all(abs(a - b) <= tol for a, b, tol in zip(p, state.command, self.tolerance, strict=False))
 
 
-def check_tour(keyframes: Keyframes, params: Params, source: str) -> None:
-    """Refuse a tour with a keyframe the gimbal cannot reach (``InputError`` naming the keyframe)."""
+def check_tour(keyframes: Keyframes, params: Params) -> None:
+    """Refuse a tour with a keyframe the gimbal cannot reach (``InputError`` naming its file and line)."""
     previous = params.home
     for i, (t, q) in enumerate(zip(keyframes.times, keyframes.quats, strict=True)):
         joints, clamped = project(q, params.limits, previous)
         if clamped:
             pan, tilt = math.degrees(joints[0]), math.degrees(joints[1])
-            where = f"{source}:{keyframes.lines[i]}" if i < len(keyframes.lines) else source
             raise InputError(
-                f"{where}: keyframe {i + 1} (t={t:g}) points outside the joint limits "
+                f"{keyframes.where(i)}: keyframe {i + 1} (t={t:g}) points outside the joint limits "
                 f"(nearest reachable: pan {pan:.2f}, tilt {tilt:.2f} deg)"
             )
         previous = joints
@@ -151,7 +150,7 @@ def enable_replay(daemon: Daemon, tolerance: Sequence[float]) -> None:
         path = str(op.args["file"])
         try:
             keyframes = load_keyframes(path)
-            check_tour(keyframes, daemon.params, path)
+            check_tour(keyframes, daemon.params)
         except InputError as exc:
             raise MessageError(f"replay: {exc}") from None
         cfg = daemon.config
