@@ -196,15 +196,19 @@ def trackball(p0: Array, p1: Array | Sequence[float]) -> Array: ...
 def trackball(p0: Array | Sequence[float], p1: Array | Sequence[float]) -> Quat | Array:
     """Gortler's trackball: rotate by ``theta = angle(u0, u1)`` about ``u0 x u1 / |u0 x u1|`` (eye frame).
 
-    Computed as ``normalize(1 + u0 . u1, u0 x u1)`` (no trigonometry). It carries ``u0`` onto ``u1`` (the
-    point under the cursor follows it), is meant to be composed per event, ``q = trackball(p_prev, p_now)
-    * q``, and is path dependent. Exactly antipodal points (a jump across the rim) turn by 180 deg about
-    the eye z axis when it is normal to ``u0``, else about ``u0 x x``. Zero points raise ``ValueError``.
+    Computed as ``normalize(|u0 + u1|^2 / 2, u0 x u1)`` (no trigonometry): ``|u0 + u1|^2 / 2`` is
+    ``1 + u0 . u1`` without its cancellation near antipodal points (the sum of two near-opposite
+    components is exact; ``1 + u0 . u1`` lost ~1e-16 of a w of ~1e-5, 2e-12 deg of the angle). It
+    carries ``u0`` onto ``u1`` (the point under the cursor follows it), is meant to be composed per
+    event, ``q = trackball(p_prev, p_now) * q``, and is path dependent. Exactly antipodal points (a jump
+    across the rim) turn by 180 deg about the eye z axis when it is normal to ``u0``, else about
+    ``u0 x x``. Zero points raise ``ValueError``.
     """
     if not isinstance(p0, np.ndarray) and not isinstance(p1, np.ndarray):
         ax, ay, az = _unit(p0, "ball point p0")
         bx, by, bz = _unit(p1, "ball point p1")
-        w = 1.0 + (ax * bx + ay * by + az * bz)
+        sx, sy, sz = ax + bx, ay + by, az + bz
+        w = 0.5 * (sx * sx + sy * sy + sz * sz)
         x = ay * bz - az * by
         y = az * bx - ax * bz
         z = ax * by - ay * bx
@@ -215,7 +219,8 @@ def trackball(p0: Array | Sequence[float], p1: Array | Sequence[float]) -> Quat 
     A = _unit_batch(p0, "ball points p0")
     B = _unit_batch(p1, "ball points p1")
     A, B = np.broadcast_arrays(A, B)
-    W = 1.0 + inner(A, B)
+    S = A + B
+    W = 0.5 * inner(S, S)
     Q = np.concatenate((W[..., None], cross(A, B)), axis=-1)
     N = np.sqrt(inner(Q, Q))
     bad = (N == 0.0) | (W <= 0.0)

@@ -260,6 +260,7 @@ def test_trackball_is_path_dependent() -> None:
 
 @settings(max_examples=100)
 @given(cursor, cursor, projections)
+@example((1.0, 0.0), (-1.5, 0.0078125), project_sphere)  # nearly antipodal: 1 + u0 . u1 cancelled
 def test_trackball_is_unit_and_half_the_arcball_angle(
     a: tuple[float, float], b: tuple[float, float], proj: Projection
 ) -> None:
