@@ -46,7 +46,7 @@ START_DELAY_MS = 2500
 PUBLISHER = r"""
 import json, sys, time
 from bridge.config import RemoteConfig
-from bridge.remote.session import open_session, session_config
+from bridge.frontends.remote.session import open_session, session_config
 s = open_session(session_config(RemoteConfig(connect=[sys.argv[1]])))
 import zenoh
 pub = s.declare_publisher("bench/z", express=True, priority=zenoh.Priority.INTERACTIVE_HIGH)
@@ -183,7 +183,7 @@ def remote_round(tmp: Path, tb: Path, seconds: float) -> dict[str, Any]:
 
 def zenoh_alone(n: int = 1500) -> tuple[float, float]:
     from bridge.config import RemoteConfig
-    from bridge.remote.session import close_session, open_session, session_config
+    from bridge.frontends.remote.session import close_session, open_session, session_config
 
     port = free_port()
     session = open_session(session_config(RemoteConfig(listen=[f"tcp/127.0.0.1:{port}"])))

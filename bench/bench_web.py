@@ -63,13 +63,13 @@ from bridge.clock import SystemClock
 from bridge.config import Config
 from bridge.daemon.inputs import ThreadedInput
 from bridge.daemon.loop import Daemon, LoopStats, percentile
-from bridge.frontend.control_socket import ControlSocketServer
-from bridge.frontend.ctl_client import CtlClient
+from bridge.frontends.socket.client import CtlClient
+from bridge.frontends.socket.server import ControlSocketServer
+from bridge.frontends.web.server import WebConsole
 from bridge.hid.fake import FakeDeviceSpec, FakeHidBackend
 from bridge.hid.select import parse_selector
 from bridge.hid.source import HidrawSource
 from bridge.servo.bus import DxlBus
-from bridge.web.server import WebConsole
 
 FSIM = str(Path(sys.executable).with_name("firmware-sim"))
 CHROMEDRIVER = "/usr/bin/chromedriver"

@@ -45,10 +45,10 @@ import time
 from pathlib import Path
 from typing import Any
 
+from bridge.cli.demo_scenario import SLIMBLADE_DESCRIPTOR
 from bridge.cli.run import run_daemon
 from bridge.config import Config
 from bridge.daemon.loop import Daemon, TickInfo
-from bridge.demo import SLIMBLADE_DESCRIPTOR
 from bridge.hid.fake import FakeDeviceSpec, FakeHidBackend
 
 FSIM = str(Path(sys.executable).with_name("firmware-sim"))

@@ -12,6 +12,7 @@ from typing import Literal
 
 import numpy as np
 
+from bridge.errors import InputError
 from bridge.keyframes import Keyframes
 from bridge.rotation.gimbal import pan_tilt_from_quat, unwrap_pan
 from bridge.rotation.interpolation import make_continuous, nlerp, slerp, squad, squad_controls
@@ -39,7 +40,7 @@ MAX_SAMPLES = 20_000_000
 """Refuse grids longer than this (about 1.5 GB of CSV): a mistyped rate, not a tour."""
 
 
-class TooManySamplesError(ValueError):
+class TooManySamplesError(InputError, ValueError):
     """The grid would have more than :data:`MAX_SAMPLES` samples."""
 
 

@@ -195,12 +195,12 @@ def test_replay_a_failing_plot_leaves_no_csv(
     work: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
     pytest.importorskip("matplotlib")
-    import bridge.plot
+    import bridge.cli.plot
 
     def no_space(*_args: object, **_kwargs: object) -> None:
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(bridge.plot, "plot_tour", no_space)
+    monkeypatch.setattr(bridge.cli.plot, "plot_tour", no_space)
     before = tree(work)
     code, out, err = run(bridge_cli.main, ["replay", "good.csv", "--dry-run", "--plot", "p.png"], capsys)
     assert (code, out) == (2, "")  # nothing on stdout either: the plot comes first

@@ -2,7 +2,7 @@
 the control socket is only served in a directory no other user controls, and configs, keyframes,
 recordings and descriptors are read as data (no code of this project evaluates or unpickles anything).
 
-Elsewhere: the socket's mode and peer check (tests/frontend/test_control_socket.py), the service files
+Elsewhere: the socket's mode and peer check (tests/frontends/socket/test_control_socket.py), the service files
 (tests/test_service_files.py), bounded sizes and the bad-input corpus (tests/bad_input/), fuzzing
 (tests/fuzz/).
 """
@@ -23,7 +23,7 @@ import pytest
 from bridge.config import Config
 from bridge.daemon.inbox import Inbox
 from bridge.daemon.telemetry import TelemetryHub
-from bridge.frontend.control_socket import ControlSocketError, ControlSocketServer
+from bridge.frontends.socket.server import ControlSocketError, ControlSocketServer
 from tests.servo.conftest import Sim
 
 ROOT = Path(__file__).resolve().parent.parent

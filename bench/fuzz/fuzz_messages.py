@@ -1,7 +1,7 @@
 """Fuzz the control-message parser: JSON lines as a control-socket client (or a remote operator, or a
 web page) sends them, and what the control step then does with the accepted ones.
 
-Target: each line decoded as :mod:`bridge.frontend.control_socket` decodes it (``json.loads`` of the
+Target: each line decoded as :mod:`bridge.frontends.socket.server` decodes it (``json.loads`` of the
 bytes; a ``ValueError``, ``UnicodeDecodeError`` or ``RecursionError`` is answered ``not a JSON line``),
 then :func:`bridge.daemon.messages.parse_message` against the default rig's parameters (or a rig with a
 roll joint), then the events of every accepted message through :func:`bridge.control.step.step` on a

@@ -16,7 +16,7 @@ import sys
 from collections.abc import Sequence
 
 from bridge import __version__
-from bridge.errors import DeviceError, InputError
+from bridge.errors import BridgeError
 
 from . import ctl, demo, devices, hid, operate, record, replay, run, scan, servo
 from ._one_line import OneLineArgumentParser
@@ -50,12 +50,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     _configure_logging(args.verbose)
     try:
         code: int = args.func(args)
-    except InputError as exc:
+    except BridgeError as exc:  # the one handler: the error's class carries the exit code (2 or 1)
         print(f"bridge: error: {exc}", file=sys.stderr)
-        return 2
-    except DeviceError as exc:
-        print(f"bridge: error: {exc}", file=sys.stderr)
-        return 1
+        return exc.exit_code
     except KeyboardInterrupt:
         return 130
     except BrokenPipeError:

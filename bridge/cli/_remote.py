@@ -1,7 +1,7 @@
 """Command-line pieces shared by the remote commands (``bridge run --remote``, ``bridge operate``,
 ``bridge ctl --remote``): Zenoh endpoint options, key checks, the merged ``[remote]`` settings.
 
-Nothing here imports Zenoh: the commands import :mod:`bridge.remote` modules inside their functions.
+Nothing here imports Zenoh: the commands import :mod:`bridge.frontends.remote` modules inside their functions.
 """
 
 from __future__ import annotations
@@ -78,7 +78,7 @@ def add_zenoh_args(p: argparse.ArgumentParser, *, listen: bool) -> None:
 
 def remote_config(args: argparse.Namespace, cfg: Config) -> RemoteConfig:
     """``[remote]`` of ``cfg`` with the command line's Zenoh options applied."""
-    from bridge.remote.session import merged
+    from bridge.frontends.remote.session import merged
 
     return merged(
         cfg.remote,

@@ -1,5 +1,5 @@
 """``bridge ctl --remote KEY [--client NAME] [--zenoh-connect ENDPOINT]... [--zenoh-config FILE] COMMAND``:
-the control socket's commands sent to remote rigs over Zenoh (:mod:`bridge.remote.ctl`).
+the control socket's commands sent to remote rigs over Zenoh (:mod:`bridge.frontends.remote.ctl`).
 
 A key without a wildcard talks to one rig and prints what the socket would (one reply, ``watch`` its
 telemetry). A key with a wildcard reaches every rig under it: one line per rig, ``{"rig": KEY, ...}``
@@ -43,8 +43,8 @@ def run_remote(
     message_of: Callable[[argparse.Namespace], dict[str, Any]],
     line_of: Callable[[dict[str, Any]], str],
 ) -> int:
-    from bridge.remote.protocol import has_wildcard
-    from bridge.remote.session import close_session, default_client, open_session, session_config
+    from bridge.frontends.remote.protocol import has_wildcard
+    from bridge.frontends.remote.session import close_session, default_client, open_session, session_config
 
     from ._rig import load_rig_config
 
@@ -62,7 +62,7 @@ def run_remote(
     try:
         if msg is None:
             return _watch(session, key, fleet, args, line_of)
-        from bridge.remote.ctl import request
+        from bridge.frontends.remote.ctl import request
 
         replies = request(session, key, msg, timeout=REPLY_TIMEOUT_S)
     finally:
@@ -91,7 +91,7 @@ def _watch(
     args: argparse.Namespace,
     line_of: Callable[[dict[str, Any]], str],
 ) -> int:
-    from bridge.remote.ctl import watch
+    from bridge.frontends.remote.ctl import watch
 
     for n, (rig, rec) in enumerate(watch(session, key), start=1):
         if args.json:

@@ -1,5 +1,5 @@
 """``bridge run --remote KEY [--zenoh-listen ENDPOINT]... [--zenoh-connect ENDPOINT]... [--zenoh-config
-FILE]``: the daemon also served over Zenoh (:mod:`bridge.remote.gimbal`).
+FILE]``: the daemon also served over Zenoh (:mod:`bridge.frontends.remote.gimbal`).
 
 Listed in ``bridge run``'s services (:data:`bridge.cli.run.OPTION_HOOKS`,
 :data:`bridge.cli.run.SERVICE_HOOKS`; :mod:`bridge.cli._services`). Remote operation is off unless
@@ -42,14 +42,14 @@ def remote_service(args: argparse.Namespace, cfg: Any) -> Extension | None:
         if args.zenoh_listen or args.zenoh_connect or args.zenoh_config:
             raise InputError("--zenoh-listen, --zenoh-connect and --zenoh-config need --remote KEY")
         return None
-    from bridge.remote.session import boot_id, close_session, open_session, session_config
+    from bridge.frontends.remote.session import boot_id, close_session, open_session, session_config
 
     rcfg = remote_config(args, cfg)
     zc = session_config(rcfg)  # Zenoh missing, a bad file or endpoint: exit 2 before anything opens
     args.no_default_hid = True  # remote input instead of the config's trackball, unless --hid says
 
     def start(daemon: Daemon, stack: contextlib.ExitStack) -> None:
-        from bridge.remote.gimbal import GimbalService
+        from bridge.frontends.remote.gimbal import GimbalService
 
         session = open_session(zc)
         stack.callback(close_session, session)

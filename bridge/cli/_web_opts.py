@@ -1,5 +1,5 @@
 """``bridge run --web [HOST:]PORT``: the option and the service hook that start the web console
-(:mod:`bridge.web.server`).
+(:mod:`bridge.frontends.web.server`).
 
 Listed in ``bridge run``'s services (:data:`bridge.cli.run.OPTION_HOOKS`,
 :data:`bridge.cli.run.SERVICE_HOOKS`; :mod:`bridge.cli._services`); light, so ``bridge --help`` never
@@ -17,7 +17,7 @@ import sys
 from typing import TYPE_CHECKING
 
 from bridge.config import parse_bind
-from bridge.errors import DeviceError, InputError
+from bridge.errors import InputError
 
 from ._services import Extension
 
@@ -62,7 +62,7 @@ def service(args: argparse.Namespace, cfg: Config) -> Extension | None:
     web_cfg = cfg.web
 
     def start(daemon: Daemon, stack: contextlib.ExitStack) -> None:
-        from bridge.web.server import WebConsole, WebConsoleError, resolve_token
+        from bridge.frontends.web.server import WebConsole, resolve_token
 
         console = WebConsole(
             daemon,
@@ -72,10 +72,7 @@ def service(args: argparse.Namespace, cfg: Config) -> Extension | None:
             telemetry_hz=web_cfg.telemetry_hz,
             max_clients=web_cfg.max_clients,
         )
-        try:
-            console.start()
-        except WebConsoleError as exc:
-            raise DeviceError(str(exc)) from None
+        console.start()  # WebConsoleError is a DeviceError: exit 1
         stack.callback(console.close)
         print(f"bridge run: web console at {console.url}", file=sys.stderr, flush=True)
 

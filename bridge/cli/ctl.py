@@ -21,7 +21,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from bridge.errors import DeviceError, InputError
+from bridge.errors import InputError
 
 from ._one_line import add_parser
 from ._remote_ctl import add_ctl_args, run_remote
@@ -127,7 +127,7 @@ def _message(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from bridge.frontend.ctl_client import CtlClient, CtlConnectionError
+    from bridge.frontends.socket.client import CtlClient
 
     if args.remote is not None:
         return run_remote(args, _message, _line)
@@ -135,11 +135,8 @@ def _run(args: argparse.Namespace) -> int:
     if args.ctl_command == "watch":
         return _watch(path, args)
     msg = _message(args)
-    try:
-        with CtlClient(path) as client:
-            reply = client.request(msg)
-    except CtlConnectionError as exc:
-        raise DeviceError(str(exc)) from None
+    with CtlClient(path) as client:  # CtlConnectionError is a DeviceError: exit 1
+        reply = client.request(msg)
     if not reply.get("ok"):
         raise InputError(str(reply.get("error", "the daemon refused the request")))
     indent = 2 if args.ctl_command in ("state", "stats") else None
@@ -148,22 +145,19 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _watch(path: Path, args: argparse.Namespace) -> int:
-    from bridge.frontend.ctl_client import CtlClient, CtlConnectionError
+    from bridge.frontends.socket.client import CtlClient
 
     n = 0
-    try:
-        with CtlClient(path) as client:
-            for rec in client.watch():
-                if args.json:
-                    print(json.dumps(rec))
-                else:
-                    print(_line(rec))
-                sys.stdout.flush()
-                n += 1
-                if args.count is not None and n >= args.count:
-                    break
-    except CtlConnectionError as exc:
-        raise DeviceError(str(exc)) from None
+    with CtlClient(path) as client:
+        for rec in client.watch():
+            if args.json:
+                print(json.dumps(rec))
+            else:
+                print(_line(rec))
+            sys.stdout.flush()
+            n += 1
+            if args.count is not None and n >= args.count:
+                break
     return 0
 
 

@@ -3,8 +3,8 @@ simulated trackball, on this machine, with nothing to set up.
 
 1. ``firmware-sim dxl`` (run as a command, never imported) serves two XL430-W250 servos with wire timing
    at 1 Mbit/s on a pseudo-terminal in a temporary directory.
-2. A simulated trackball plays the built-in motion (:mod:`bridge.demo`): under umockdev through the real
-   hidapi ``hidraw`` backend when ``umockdev-run`` is installed (the daemon then runs as
+2. A simulated trackball plays the built-in motion (:mod:`bridge.cli.demo_scenario`): under umockdev
+   through the real hidapi ``hidraw`` backend when ``umockdev-run`` is installed (the daemon then runs as
    ``bridge run`` under ``firmware-sim trackball run``), otherwise through the in-process fake hidraw
    device (the daemon then runs in this process). It says which.
 3. The real daemon steers; a live status line shows on a terminal; at the end a summary: ticks, achieved
@@ -166,8 +166,8 @@ def _run(args: argparse.Namespace) -> int:
         tmp = Path(tempfile.mkdtemp(prefix="bridge-demo-"))
         stack.callback(shutil.rmtree, tmp, ignore_errors=True)
         link = _start_servos(fsim, tmp, stack)
+        from bridge.cli.demo_scenario import demo_config
         from bridge.config import Config, dump_config
-        from bridge.demo import demo_config
 
         cfg = demo_config(Config(), link, tmp / "control.sock")
         config_file = tmp / "demo.toml"
@@ -192,7 +192,13 @@ def _run(args: argparse.Namespace) -> int:
 def _run_under_umockdev(
     fsim: str, tmp: Path, config_file: Path, duration: float, telemetry: Path, stack: contextlib.ExitStack
 ) -> dict[str, Any]:
-    from bridge.demo import DEMO_PRODUCT, DEMO_VID_PID, SLIMBLADE_DESCRIPTOR, demo_motion, motion_jsonl
+    from bridge.cli.demo_scenario import (
+        DEMO_PRODUCT,
+        DEMO_VID_PID,
+        SLIMBLADE_DESCRIPTOR,
+        demo_motion,
+        motion_jsonl,
+    )
 
     descriptor = tmp / "trackball-descriptor.txt"
     descriptor.write_text(SLIMBLADE_DESCRIPTOR.hex(" ") + "\n")
@@ -249,8 +255,8 @@ def _run_under_umockdev(
 
 
 def _run_in_process(cfg: Any, duration: float, telemetry: Path) -> dict[str, Any]:
+    from bridge.cli.demo_scenario import DEMO_PRODUCT, SLIMBLADE_DESCRIPTOR, demo_motion
     from bridge.cli.run import run_daemon
-    from bridge.demo import DEMO_PRODUCT, SLIMBLADE_DESCRIPTOR, demo_motion
     from bridge.hid import fake
 
     backend = fake.FakeHidBackend()
@@ -300,7 +306,7 @@ class _StatusLine:
     def watch_socket(self, path: Path, proc: subprocess.Popen[Any] | None) -> None:
         if not self.enabled:
             return
-        from bridge.frontend.ctl_client import CtlClient, CtlConnectionError
+        from bridge.frontends.socket.client import CtlClient, CtlConnectionError
 
         deadline = time.monotonic() + 20.0
         while not self._stop.is_set() and time.monotonic() < deadline:

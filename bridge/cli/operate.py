@@ -32,7 +32,7 @@ from ._remote import add_zenoh_args, client_name, fleet_key, remote_config
 from ._rig import positive_float
 
 if TYPE_CHECKING:
-    from bridge.remote.operator import Operator
+    from bridge.frontends.remote.operator import Operator
 
 log = logging.getLogger(__name__)
 
@@ -76,8 +76,14 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     from bridge.clock import SystemClock
-    from bridge.remote.protocol import InputEncoder, has_wildcard
-    from bridge.remote.session import boot_id, close_session, default_client, open_session, session_config
+    from bridge.frontends.remote.protocol import InputEncoder, has_wildcard
+    from bridge.frontends.remote.session import (
+        boot_id,
+        close_session,
+        default_client,
+        open_session,
+        session_config,
+    )
 
     from ._paths import check_output_path
     from ._rig import load_rig_config, make_hid, open_hid
@@ -100,7 +106,7 @@ def _run(args: argparse.Namespace) -> int:
     with contextlib.ExitStack() as stack:
         session = open_session(zc)
         stack.callback(close_session, session)
-        from bridge.remote.operator import Operator, run_operator
+        from bridge.frontends.remote.operator import Operator, run_operator
 
         op = Operator(session, steer, watch, clock)
         op.start()

@@ -174,7 +174,7 @@ def _run(args: argparse.Namespace) -> int:
     # file appears whole under its name or not at all (an error or Ctrl-C removes the temporary file).
     with contextlib.ExitStack() as stack:
         if plot_path is not None:
-            from bridge.plot import plot_tour
+            from bridge.cli.plot import plot_tour
 
             tmp_plot = stack.enter_context(atomic_output(plot_path, "--plot", suffix=".png"))
             try:
@@ -267,7 +267,7 @@ def _live(args: argparse.Namespace) -> int:
             with atomic_output(tel_path, "--telemetry") as tmp:
                 tmp.write_text(CSV_HEADER + "\n" + "".join(r + "\n" for r in rows))
         if plot_path is not None:
-            from bridge.plot import plot_telemetry
+            from bridge.cli.plot import plot_telemetry
 
             with atomic_output(plot_path, "--plot", suffix=".png") as tmp:
                 plot_telemetry(rows, tmp, title=f"{Path(args.file).name}: commanded vs present")

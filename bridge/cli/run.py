@@ -155,7 +155,7 @@ def run_daemon(
     from bridge.daemon.replay import enable_replay
     from bridge.daemon.sdnotify import notifier_from_env
     from bridge.daemon.telemetry import CSV_HEADER, csv_row, joints_deg
-    from bridge.frontend.control_socket import ControlSocketError, ControlSocketServer
+    from bridge.frontends.socket.server import ControlSocketError, ControlSocketServer
 
     clock = SystemClock()
     with contextlib.ExitStack() as stack:

@@ -17,6 +17,7 @@ from bridge.config import MAPPING_MODES
 from bridge.control.events import Event, Goto, Home, Pointer, Recall, Recenter, SetHold, SetMapping, Store
 from bridge.control.kinematics import project
 from bridge.control.params import Params
+from bridge.errors import InputError
 from bridge.rotation.balls import viewport_to_ball
 
 __all__ = ["COMMANDS", "READ_ONLY", "MessageError", "Op", "parse_message"]
@@ -49,7 +50,7 @@ MAX_NAME = 64
 MAX_BALL = 1e6
 
 
-class MessageError(ValueError):
+class MessageError(InputError, ValueError):
     """A message that cannot be acted on; the text names the field."""
 
 

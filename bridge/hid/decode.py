@@ -13,6 +13,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from bridge.errors import InputError
+
 from .layout import ButtonPlan, PointerLayout, ReportLayout
 
 __all__ = [
@@ -44,7 +46,7 @@ class PointerEvent:
     buttons: int
 
 
-class ReportError(ValueError):
+class ReportError(InputError, ValueError):
     """A report the layout does not describe; the message says exactly why."""
 
 

@@ -32,6 +32,8 @@ import enum
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 
+from bridge.errors import InputError
+
 __all__ = [
     "BUTTON_PAGE",
     "CONSUMER_PAGE",
@@ -59,7 +61,7 @@ MAX_PUSH_DEPTH = 4  # HID_GLOBAL_STACK_SIZE
 MAX_COLLECTION_DEPTH = 256
 
 
-class DescriptorError(ValueError):
+class DescriptorError(InputError, ValueError):
     """The descriptor bytes are malformed; the message names the byte offset of the bad item.
 
     ``offset`` is that byte offset (None when the problem is not one item); ``reason`` the message

@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 from bridge.clock import Clock, SystemClock
+from bridge.errors import DeviceError
 from bridge.hid.decode import NotPointerReportError, PointerEvent, ReportError, decode
 from bridge.hid.descriptor import DescriptorError
 from bridge.hid.layout import PointerLayout, parse_pointer_layout
@@ -79,7 +80,7 @@ def default_backend() -> HidBackend:
     return backend
 
 
-class HidSourceError(Exception):
+class HidSourceError(DeviceError):
     """The device cannot be used; the message says which device and why."""
 
 

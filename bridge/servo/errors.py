@@ -7,6 +7,7 @@ itself failing (USB unplugged, the simulator killed): the bus drops it and recon
 
 from __future__ import annotations
 
+from bridge.errors import DeviceError
 from bridge.servo.control_table import decode_hardware_error
 from bridge.servo.interface import ServoBusError
 from bridge.servo.protocol2 import describe_error
@@ -21,7 +22,7 @@ __all__ = [
 ]
 
 
-class TransactionError(Exception):
+class TransactionError(DeviceError):
     """One transaction failed; the port is still usable."""
 
 

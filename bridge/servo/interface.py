@@ -24,19 +24,25 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Protocol
 
+from bridge.errors import DeviceError, InputError
+
 __all__ = ["BusReading", "BusStats", "HardwareFault", "ServoBus", "ServoBusError", "SetupError"]
 
 
-class ServoBusError(Exception):
+class ServoBusError(DeviceError):
     """The bus cannot be used (port missing or unopenable, no servo answers): one line; exit code 1."""
 
 
-class SetupError(ServoBusError):
+class SetupError(ServoBusError, InputError):
     """The rig does not match its config (wrong model at an ID, a limit the servo refuses): exit code 2.
+
+    A failed setup of the bus (the reconnect loop retries it as any other) that is bad input.
 
     The message names the joint and the config key (``joints[1] (tilt): ID 2 is an XM430-W350 (model
     number 1020); the config says XL430-W250``).
     """
+
+    exit_code = 2
 
 
 @dataclass(frozen=True, slots=True)

@@ -29,6 +29,8 @@ from dataclasses import dataclass
 from enum import IntEnum
 from typing import Any
 
+from bridge.errors import DeviceError
+
 __all__ = [
     "ALERT_BIT",
     "BROADCAST_ID",
@@ -106,7 +108,7 @@ def describe_error(error: int) -> str:
     return ", ".join(parts) if parts else "no error"
 
 
-class PacketError(ValueError):
+class PacketError(DeviceError, ValueError):
     """Bytes that are not the packet expected (the message says why)."""
 
 

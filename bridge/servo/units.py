@@ -22,6 +22,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from bridge.config import SHUTDOWN_BITS, JointConfig
+from bridge.errors import InputError
 from bridge.servo.control_table import AX_ERROR_BITS, Item, ModelTable, decode_hardware_error
 
 __all__ = [
@@ -41,7 +42,7 @@ __all__ = [
 _EPS = 1e-9
 
 
-class UnitsError(ValueError):
+class UnitsError(InputError, ValueError):
     """A joint the model cannot represent; ``key`` is the config key at fault (``joints[0].min_deg``)."""
 
     def __init__(self, key: str, message: str) -> None:

@@ -16,7 +16,7 @@ arguments and control-socket messages, each answered in one line naming the plac
 
 Cases already covered elsewhere are not repeated here: tests/test_cli_bad_input.py (dry-run keyframes,
 descriptor and HID arguments, the simulators' arguments, motion scripts, some recordings),
-tests/test_config.py (config keys at the parser), tests/frontend/test_control_socket.py (messages on
+tests/test_config.py (config keys at the parser), tests/frontends/socket/test_control_socket.py (messages on
 the in-process daemon), tests/servo/test_cli_servo.py (``servo set`` names and values), tests/fuzz/
 (what the fuzzers found, at the unit that was wrong).
 """

@@ -274,7 +274,7 @@ def test_services_start_before_the_watchdog_is_armed(tmp_path: Path, sim: Sim, s
 
 
 def test_sighup_takes_the_safe_parameters_without_stopping(tmp_path: Path, sim: Sim) -> None:
-    from bridge.frontend.ctl_client import CtlClient
+    from bridge.frontends.socket.client import CtlClient
 
     config = rig_config(tmp_path, sim)
     sock = tmp_path / "c.sock"

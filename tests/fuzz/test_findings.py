@@ -25,8 +25,8 @@ from bridge.daemon.inputs import ThreadedInput
 from bridge.daemon.loop import Daemon
 from bridge.daemon.messages import MAX_BALL, MessageError, parse_message
 from bridge.errors import InputError
-from bridge.frontend.control_socket import ControlSocketServer
-from bridge.frontend.ctl_client import CtlClient
+from bridge.frontends.socket.client import CtlClient
+from bridge.frontends.socket.server import ControlSocketServer
 from bridge.hid.layout import parse_pointer_layout
 from bridge.keyframes import parse_keyframes
 from bridge.servo.fake import FakeServoBus
@@ -192,7 +192,7 @@ DEEP = "[" * 60_000  # under the 64 KiB line and message limits
 
 
 def test_remote_payload_nested_too_deep_is_a_protocol_error() -> None:
-    from bridge.remote.protocol import ProtocolError, decode_json
+    from bridge.frontends.remote.protocol import ProtocolError, decode_json
 
     with pytest.raises(ProtocolError, match="not JSON: maximum recursion depth exceeded"):
         decode_json(DEEP.encode())
@@ -212,7 +212,7 @@ def test_web_message_nested_too_deep_is_answered() -> None:
 
     import aiohttp
 
-    from bridge.web.server import WebConsole
+    from bridge.frontends.web.server import WebConsole
 
     async def scenario(port: int) -> None:
         async with aiohttp.ClientSession() as s, s.ws_connect(f"http://127.0.0.1:{port}/ws") as ws:
@@ -323,7 +323,7 @@ def test_zenoh_config_file_is_bounded(tmp_path: Path) -> None:
     pytest.importorskip("zenoh")
     import dataclasses
 
-    from bridge.remote.session import session_config
+    from bridge.frontends.remote.session import session_config
 
     big = tmp_path / "zenoh.json5"
     big.write_bytes(b" " * ((1 << 20) + 1))

@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from bridge.config import Config, dump_config
-from bridge.frontend.ctl_client import CtlClient, CtlConnectionError
+from bridge.frontends.socket.client import CtlClient, CtlConnectionError
 from tests.servo.conftest import Sim
 
 FSIM = str(Path(sys.executable).with_name("firmware-sim"))

@@ -548,9 +548,9 @@ def test_trackball_unplugged_and_replugged(tmp_path: Path, sim: Sim) -> None:
     """In process (the fake hidraw backend can unplug and replug under a new node; umockdev cannot),
     on the real bus against the simulator: the drag stops when the ball goes, nothing moves while it is
     gone or after it is back until it moves again, and a new drag starts from where the gimbal is."""
+    from bridge.cli.demo_scenario import SLIMBLADE_DESCRIPTOR
     from bridge.cli.run import run_daemon
     from bridge.daemon.loop import Daemon, TickInfo
-    from bridge.demo import SLIMBLADE_DESCRIPTOR
     from bridge.hid import fake
 
     cfg = load_config(write_config(tmp_path, sim))

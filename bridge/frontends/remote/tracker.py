@@ -28,7 +28,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from bridge.control.events import Event, InputLost, InputResumed, Motion
-from bridge.remote.protocol import MAX_BUTTONS, InputMessage
+from bridge.frontends.remote.protocol import MAX_BUTTONS, InputMessage
 
 __all__ = ["MAX_CLICKS", "OperatorTracker", "TrackerStats", "held_before", "input_time"]
 

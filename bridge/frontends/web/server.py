@@ -46,6 +46,7 @@ from bridge.config import MAPPING_MODES
 from bridge.control.events import InputLost, InputResumed
 from bridge.daemon.inbox import Request, Steer
 from bridge.daemon.messages import READ_ONLY
+from bridge.errors import DeviceError
 
 if TYPE_CHECKING:
     from bridge.daemon.loop import Daemon
@@ -62,7 +63,7 @@ __all__ = [
     "resolve_token",
 ]
 
-#: The page's files (``bridge/web/static/``) and their content types.
+#: The page's files (``bridge/frontends/web/static/``) and their content types.
 ASSETS = {
     "index.html": "text/html; charset=utf-8",
     "console.js": "text/javascript; charset=utf-8",
@@ -94,7 +95,7 @@ HEADERS = {
 }
 
 
-class WebConsoleError(Exception):
+class WebConsoleError(DeviceError):
     """The console cannot be served (address in use, unknown host): one line."""
 
 
@@ -117,7 +118,7 @@ def resolve_token(configured: str, host: str) -> str | None:
 
 
 def load_assets() -> dict[str, bytes]:
-    root = resources.files("bridge.web") / "static"
+    root = resources.files("bridge.frontends.web") / "static"
     return {name: (root / name).read_bytes() for name in ASSETS}
 
 

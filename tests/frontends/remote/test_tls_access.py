@@ -19,10 +19,10 @@ from bridge.config import Config, RemoteConfig
 from bridge.control.events import Motion
 from bridge.daemon.inputs import ThreadedInput
 from bridge.daemon.loop import Daemon
-from bridge.remote.ctl import request, watch
-from bridge.remote.gimbal import GimbalService
-from bridge.remote.protocol import InputEncoder, input_key
-from bridge.remote.session import close_session, open_session, session_config
+from bridge.frontends.remote.ctl import request, watch
+from bridge.frontends.remote.gimbal import GimbalService
+from bridge.frontends.remote.protocol import InputEncoder, input_key
+from bridge.frontends.remote.session import close_session, open_session, session_config
 from bridge.servo.fake import FakeServoBus
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs" / "zenoh"

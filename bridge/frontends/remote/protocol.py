@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from bridge.control.events import Event, InputLost, InputResumed, Motion
+from bridge.errors import InputError
 
 __all__ = [
     "MAX_BUTTONS",
@@ -52,7 +53,7 @@ _MAX_COUNT = 1 << 16  # one report's counts (HID fields are at most 16 bits wide
 _NAME_CHARS = frozenset("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789-_.:@")
 
 
-class ProtocolError(ValueError):
+class ProtocolError(InputError, ValueError):
     """A payload that is not a valid message; the text names the field."""
 
 

@@ -22,8 +22,8 @@ from bridge.clock import SystemClock
 from bridge.config import Config
 from bridge.daemon.inputs import ThreadedInput
 from bridge.daemon.loop import Daemon
-from bridge.frontend.control_socket import ControlSocketError, ControlSocketServer, peer_allowed
-from bridge.frontend.ctl_client import CtlClient
+from bridge.frontends.socket.client import CtlClient
+from bridge.frontends.socket.server import ControlSocketError, ControlSocketServer, peer_allowed
 from bridge.servo.fake import FakeServoBus
 
 

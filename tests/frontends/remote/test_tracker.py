@@ -13,8 +13,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from bridge.control.events import Event, InputLost, InputResumed, Motion
-from bridge.remote.protocol import InputEncoder, InputMessage, parse_input
-from bridge.remote.tracker import OperatorTracker, held_before, input_time
+from bridge.frontends.remote.protocol import InputEncoder, InputMessage, parse_input
+from bridge.frontends.remote.tracker import OperatorTracker, held_before, input_time
 
 Batch = list[Event]
 

@@ -29,6 +29,7 @@ from typing import Any
 
 from bridge.daemon.inbox import Inbox, Request
 from bridge.daemon.telemetry import TelemetryHub
+from bridge.errors import DeviceError
 
 log = logging.getLogger(__name__)
 
@@ -38,7 +39,7 @@ MAX_LINE = 64 * 1024
 REPLY_TIMEOUT_S = 2.0
 
 
-class ControlSocketError(Exception):
+class ControlSocketError(DeviceError):
     """The socket cannot be served (path in use by a live daemon, not creatable): one line, exit 1."""
 
 

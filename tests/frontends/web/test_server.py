@@ -24,8 +24,15 @@ from bridge.config import Config, parse_bind, parse_config
 from bridge.daemon.inputs import ThreadedInput
 from bridge.daemon.loop import Daemon
 from bridge.errors import InputError
+from bridge.frontends.web.server import (
+    ASSETS,
+    WebConsole,
+    WebConsoleError,
+    is_loopback,
+    load_assets,
+    resolve_token,
+)
 from bridge.servo.fake import FakeServoBus
-from bridge.web.server import ASSETS, WebConsole, WebConsoleError, is_loopback, load_assets, resolve_token
 
 TOKEN = "t0ken-for-the-tests-0123456789"
 
@@ -211,7 +218,7 @@ def test_a_page_that_answers_pings_but_never_says_hello_is_closed(
     daemon: Daemon, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     # aiohttp's receive timeout restarts with every heartbeat pong; the hello deadline must not
-    import bridge.web.server as server
+    import bridge.frontends.web.server as server
 
     monkeypatch.setattr(server, "HELLO_TIMEOUT_S", 0.8)
     monkeypatch.setattr(server, "HEARTBEAT_S", 0.2)

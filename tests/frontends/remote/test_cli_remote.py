@@ -70,7 +70,7 @@ def test_a_listen_endpoint_in_use_is_exit_1_after_checks(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     from bridge.config import RemoteConfig
-    from bridge.remote.session import close_session, open_session, session_config
+    from bridge.frontends.remote.session import close_session, open_session, session_config
 
     port = free_port()
     holder = open_session(session_config(RemoteConfig(listen=[f"tcp/127.0.0.1:{port}"])))

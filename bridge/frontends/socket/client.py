@@ -8,10 +8,12 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+from bridge.errors import DeviceError
+
 __all__ = ["CtlClient", "CtlConnectionError"]
 
 
-class CtlConnectionError(Exception):
+class CtlConnectionError(DeviceError):
     """No daemon answers at the socket path (one line, exit code 1)."""
 
 

@@ -1,7 +1,7 @@
 """The gimbal's side: a running daemon served on its key expression KEY (``docs/remote.md``).
 
 - ``KEY/input`` (subscriber): operators' input messages. Each operator (client name) has an
-  :class:`~bridge.remote.tracker.OperatorTracker`; its events go to the loop as
+  :class:`~bridge.frontends.remote.tracker.OperatorTracker`; its events go to the loop as
   :class:`~bridge.daemon.inbox.Steer` items under the client ``remote:NAME``, which the loop applies
   only while that client holds the lease (heartbeats renew it). An operator silent for
   ``remote.input_timeout_s`` gets ``InputLost`` (``policy.input_lost`` applies) from the watchdog thread,
@@ -26,7 +26,7 @@ from bridge.config import RemoteConfig
 from bridge.control.events import Event
 from bridge.daemon.inbox import Inbox, Request, Steer
 from bridge.daemon.telemetry import Subscription, TelemetryHub
-from bridge.remote.protocol import (
+from bridge.frontends.remote.protocol import (
     ProtocolError,
     ctl_key,
     decode_json,
@@ -36,8 +36,8 @@ from bridge.remote.protocol import (
     state_key,
     telemetry_key,
 )
-from bridge.remote.session import import_zenoh, zenoh_error
-from bridge.remote.tracker import OperatorTracker, input_time
+from bridge.frontends.remote.session import import_zenoh, zenoh_error
+from bridge.frontends.remote.tracker import OperatorTracker, input_time
 
 if TYPE_CHECKING:
     import zenoh

@@ -32,9 +32,9 @@ import pytest
 
 from bridge.config import Config, RemoteConfig, dump_config
 from bridge.control.events import Motion
-from bridge.remote.ctl import request, watch
-from bridge.remote.protocol import InputEncoder, input_key
-from bridge.remote.session import close_session, open_session, session_config
+from bridge.frontends.remote.ctl import request, watch
+from bridge.frontends.remote.protocol import InputEncoder, input_key
+from bridge.frontends.remote.session import close_session, open_session, session_config
 from tests.cli.test_daemon_e2e import expected_after_one_drag
 from tests.servo.conftest import Sim, launch
 

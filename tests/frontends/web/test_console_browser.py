@@ -6,7 +6,7 @@ mappings, mouse and touch, keyboard nudges), and where the physical trackball's 
 buttons, the mapping selector, the lease, and a page closed mid-drag (the input-lost policy) are checked
 on the daemon's state and on the servos' present positions.
 
-``BRIDGE_WEB_SCREENSHOT=docs/web-console.png uv run pytest tests/web -k screenshot`` writes the
+``BRIDGE_WEB_SCREENSHOT=docs/web-console.png uv run pytest tests/frontends/web -k screenshot`` writes the
 screenshot in ``docs/`` (otherwise it goes to a temporary directory).
 """
 
@@ -28,7 +28,7 @@ from bridge.control.params import Params, params_from_config
 from bridge.control.step import initial_state, step
 from bridge.rotation.balls import arcball, camera_delta, project_sphere, trackball, viewport_to_ball
 from bridge.rotation.quaternion import multiply, normalize
-from tests.web.conftest import (
+from tests.frontends.web.conftest import (
     TICK_DEG,
     Rig,
     at,

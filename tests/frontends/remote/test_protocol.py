@@ -7,7 +7,7 @@ import json
 import pytest
 
 from bridge.control.events import InputLost, InputResumed, Motion
-from bridge.remote.protocol import (
+from bridge.frontends.remote.protocol import (
     MAX_PAYLOAD,
     InputEncoder,
     ProtocolError,

@@ -22,11 +22,11 @@ from bridge.control.events import Event, Motion
 from bridge.daemon.inbox import Inbox, Steer
 from bridge.daemon.inputs import DirectInput, HidBatch
 from bridge.daemon.loop import Daemon
+from bridge.frontends.remote.protocol import InputEncoder, InputMessage, parse_input
+from bridge.frontends.remote.tracker import OperatorTracker, input_time
 from bridge.hid.fake import FakeDeviceSpec, FakeHidBackend
 from bridge.hid.select import parse_selector
 from bridge.hid.source import HidrawSource
-from bridge.remote.protocol import InputEncoder, InputMessage, parse_input
-from bridge.remote.tracker import OperatorTracker, input_time
 from bridge.servo.fake import FakeServoBus
 
 SLIMBLADE = bytes.fromhex(

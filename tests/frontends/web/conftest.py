@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING, Any
 import pytest
 
 from bridge.config import Config, dump_config
-from bridge.frontend.ctl_client import CtlClient
+from bridge.frontends.socket.client import CtlClient
 
 if TYPE_CHECKING:
     from selenium.webdriver.remote.webdriver import WebDriver

@@ -1,7 +1,8 @@
 """A faulty link for the end-to-end tests: forwards ``SRC/input`` to ``DST/input`` over Zenoh, dropping,
 duplicating and reordering chosen messages (counted among those that carry reports, from 1).
 
-    python tests/remote/relay.py --listen EP --connect EP --src KEY --dst KEY [--drop N]... [--dup N]...
+    python tests/frontends/remote/relay.py --listen EP --connect EP --src KEY --dst KEY [--drop N]...
+        [--dup N]...
         [--swap N]...
 
 ``--swap N`` holds message N back and sends it after message N + 1. Prints ``ready`` once the gimbal at DST
@@ -18,7 +19,7 @@ import threading
 from typing import Any
 
 from bridge.config import RemoteConfig
-from bridge.remote.session import close_session, open_session, session_config
+from bridge.frontends.remote.session import close_session, open_session, session_config
 
 
 def main() -> int:

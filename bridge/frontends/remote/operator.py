@@ -18,8 +18,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from bridge.daemon.inputs import events_of
-from bridge.hid.source import InputSource
-from bridge.remote.protocol import (
+from bridge.frontends.remote.protocol import (
     InputEncoder,
     InputMessage,
     ProtocolError,
@@ -28,7 +27,8 @@ from bridge.remote.protocol import (
     rig_of,
     telemetry_key,
 )
-from bridge.remote.session import import_zenoh, zenoh_error
+from bridge.frontends.remote.session import import_zenoh, zenoh_error
+from bridge.hid.source import InputSource
 
 if TYPE_CHECKING:
     import zenoh

@@ -12,8 +12,15 @@ import queue
 from collections.abc import Iterator
 from typing import TYPE_CHECKING, Any
 
-from bridge.remote.protocol import ProtocolError, ctl_key, decode_json, encode_json, rig_of, telemetry_key
-from bridge.remote.session import import_zenoh
+from bridge.frontends.remote.protocol import (
+    ProtocolError,
+    ctl_key,
+    decode_json,
+    encode_json,
+    rig_of,
+    telemetry_key,
+)
+from bridge.frontends.remote.session import import_zenoh
 
 if TYPE_CHECKING:
     import zenoh
