@@ -363,9 +363,9 @@ def main() -> int:
     daemon.open()
     wire = Wire(daemon)
     sock = tmp / "ctl.sock"
-    ctl = ControlSocketServer(sock, daemon.inbox, daemon.hub)
+    ctl = ControlSocketServer(sock, daemon.service)
     ctl.start()
-    console = WebConsole(daemon, "127.0.0.1", 0)
+    console = WebConsole(daemon.service, daemon.config, "127.0.0.1", 0)
     console.start()
     loop_thread = threading.Thread(target=daemon.run, name="loop", daemon=True)
     loop_thread.start()

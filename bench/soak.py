@@ -255,8 +255,8 @@ def soak(
             ),
         ]
 
-        def started(daemon: Daemon, stack: Any) -> None:
-            daemons.append(daemon)
+        def started(parts: Any) -> None:
+            daemons.append(parts.daemon)
 
         def on_start() -> None:
             watch.warmup_until = time.monotonic() + warmup
@@ -276,7 +276,7 @@ def soak(
             summary=summary_path,
             hid_backend=backend,
             on_start=on_start,
-            extensions=[started],
+            on_built=started,
             tick_observers=[watch],
         )
         wall = time.monotonic() - t0

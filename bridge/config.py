@@ -377,6 +377,13 @@ class PolicyConfig:
         lo=0.1,
         hi=3600.0,
     )
+    rate_timeout_s: float = _f(
+        0.5,
+        "a rate command (an angular velocity) stops after this long without a new one: the deadman",
+        unit="s",
+        lo=0.01,
+        hi=60.0,
+    )
 
 
 @dataclass(frozen=True)

@@ -17,9 +17,12 @@ Parsing is pure (text in, keyframes out); :func:`load_keyframes` is the only fun
 
 from __future__ import annotations
 
+import collections
 import csv
 import json
 import math
+import os
+import stat
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -141,9 +144,8 @@ def parse_csv(text: str, source: str) -> Keyframes:
         if header is None:
             header = [c.lower() for c in cells]
             columns = {name: i for i, name in enumerate(header)}
-            twice = sorted(
-                {c for c in header if header.count(c) > 1 and c in (*QUAT_COLUMNS, *PAN_TILT_COLUMNS)}
-            )
+            counts = collections.Counter(header)  # linear: a header may have 100k columns
+            twice = sorted({c for c in (*QUAT_COLUMNS, *PAN_TILT_COLUMNS) if counts[c] > 1})
             if twice:
                 raise InputError(f"{where}: column {twice[0]!r} appears twice in the header")
             if any(c in columns for c in QUAT_COLUMNS[1:]) and any(
@@ -248,23 +250,41 @@ MAX_KEYFRAME_FILE_BYTES = 64 * 2**20
 """Keyframe files larger than this are refused before parsing (a tour is kilobytes, not gigabytes)."""
 
 
-def load_keyframes(path: str | Path) -> Keyframes:
-    """Read and parse a keyframe file; unreadable files raise :class:`InputError` naming them."""
+def read_text_file(path: str | Path, limit: int, what: str, *, regular_only: bool = False) -> str:
+    """A UTF-8 text file of at most ``limit`` bytes, read without ever blocking on it: ``regular_only``
+    refuses anything but a regular file (a FIFO without a writer, a device) before reading it, as the
+    daemon does for the files its clients name. Every problem is an :class:`InputError` naming the file."""
     source = str(path)
     try:
-        with Path(path).open("rb") as fh:
-            raw = fh.read(MAX_KEYFRAME_FILE_BYTES + 1)  # bounded: /dev/zero or a huge file is refused
-        if len(raw) > MAX_KEYFRAME_FILE_BYTES:
-            raise InputError(
-                f"{source}: larger than {MAX_KEYFRAME_FILE_BYTES // 2**20} MiB, not a keyframe file"
-            )
-        text = raw.decode("utf-8-sig")  # a BOM (Excel) is not data
+        flags = os.O_RDONLY | os.O_CLOEXEC | (os.O_NONBLOCK if regular_only else 0)
+        fd = os.open(path, flags)
+        try:
+            st = os.fstat(fd)
+            if stat.S_ISDIR(st.st_mode):
+                raise InputError(f"{source}: is a directory, not {what}")
+            if regular_only and not stat.S_ISREG(st.st_mode):
+                raise InputError(f"{source}: not a regular file (a FIFO, a socket or a device), not {what}")
+            if stat.S_ISREG(st.st_mode) and st.st_size > limit:
+                raise InputError(f"{source}: larger than {limit // 2**20} MiB, not {what}")
+            with os.fdopen(fd, "rb", closefd=False) as fh:
+                raw = fh.read(limit + 1)  # bounded: /dev/zero or a huge file is refused
+        finally:
+            os.close(fd)
+        if len(raw) > limit:
+            raise InputError(f"{source}: larger than {limit // 2**20} MiB, not {what}")
+        return raw.decode("utf-8-sig")  # a BOM (Excel) is not data
     except FileNotFoundError:
         raise InputError(f"{source}: no such file") from None
     except IsADirectoryError:
-        raise InputError(f"{source}: is a directory, not a keyframe file") from None
+        raise InputError(f"{source}: is a directory, not {what}") from None
     except UnicodeDecodeError:
         raise InputError(f"{source}: not a UTF-8 text file") from None
     except OSError as exc:
         raise InputError(f"{source}: cannot read: {exc.strerror}") from None
-    return parse_keyframes(text, source)
+
+
+def load_keyframes(path: str | Path, *, regular_only: bool = False) -> Keyframes:
+    """Read and parse a keyframe file; unreadable files raise :class:`InputError` naming them.
+    ``regular_only``: refuse anything but a regular file (the daemon's ``replay``)."""
+    text = read_text_file(path, MAX_KEYFRAME_FILE_BYTES, "a keyframe file", regular_only=regular_only)
+    return parse_keyframes(text, str(path))

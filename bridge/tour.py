@@ -5,7 +5,6 @@ Pure and batch: times and quaternions are numpy arrays, one vectorised interpola
 
 from __future__ import annotations
 
-import bisect
 import math
 from dataclasses import dataclass
 from typing import Literal
@@ -116,42 +115,51 @@ def sample(keyframes: Keyframes, rate_hz: float, interp: Interp = "slerp", unwra
 
 class Tour:
     """A tour evaluated one time at a time (the live replay's per-tick path; the same curve as
-    :func:`sample`). Times outside the keyframes give the first or the last key."""
+    :func:`sample`). Times outside the keyframes give the first or the last key.
+
+    It holds numpy arrays only (times, keys and squad's control points): a tour of a million keyframes
+    is three buffers, cheap to hand from a process to another (pickled out of band) and to free."""
 
     def __init__(self, keyframes: Keyframes, interp: Interp = "slerp") -> None:
         if interp not in INTERPOLATIONS:
             raise ValueError(f"unknown interpolation {interp!r}")
         self.interp = interp
-        self.times = tuple(float(t) for t in keyframes.times)
-        keys = np.asarray(keyframes.quats, dtype=np.float64)
-        self._ctrl: list[tuple[float, float, float, float]] = []
+        self.times: Array = np.asarray(keyframes.times, dtype=np.float64)
+        keys = np.asarray(keyframes.quats, dtype=np.float64).reshape(-1, 4)
+        self.ctrl: Array | None = None
         if interp == "squad" and len(self.times) > 1:
             keys = make_continuous(keys)
-            self._ctrl = [_quat(c) for c in squad_controls(keys, np.asarray(self.times))]
-        self.keys = [_quat(k) for k in keys]
+            self.ctrl = np.ascontiguousarray(squad_controls(keys, self.times), dtype=np.float64)
+        self.keys: Array = np.ascontiguousarray(keys)
+
+    def __len__(self) -> int:
+        return len(self.times)
 
     @property
     def start(self) -> float:
-        return self.times[0]
+        return float(self.times[0])
 
     @property
     def end(self) -> float:
-        return self.times[-1]
+        return float(self.times[-1])
 
     def at(self, t: float) -> tuple[float, float, float, float]:
         times = self.times
-        if len(times) == 1 or t <= times[0]:
-            return self.keys[0]
+        n = len(times)
+        if n == 1 or t <= times[0]:
+            return _quat(self.keys[0])
         if t >= times[-1]:
-            return self.keys[-1]
-        i = bisect.bisect_right(times, t) - 1
-        alpha = (t - times[i]) / (times[i + 1] - times[i])
-        a, b = self.keys[i], self.keys[i + 1]
+            return _quat(self.keys[-1])
+        i = int(np.searchsorted(times, t, side="right")) - 1
+        t0, t1 = float(times[i]), float(times[i + 1])
+        alpha = (t - t0) / (t1 - t0)
+        a, b = _quat(self.keys[i]), _quat(self.keys[i + 1])
         if self.interp == "slerp":
             return slerp(a, b, alpha)
         if self.interp == "nlerp":
             return nlerp(a, b, alpha)
-        return squad(a, b, self._ctrl[i], self._ctrl[i + 1], alpha)
+        assert self.ctrl is not None
+        return squad(a, b, _quat(self.ctrl[i]), _quat(self.ctrl[i + 1]), alpha)
 
 
 def _quat(row: Array) -> tuple[float, float, float, float]:

@@ -20,9 +20,11 @@ from pathlib import Path
 
 import pytest
 
+from bridge.clock import SystemClock
 from bridge.config import Config
+from bridge.daemon.commands.service import CommandService
 from bridge.daemon.inbox import Inbox
-from bridge.daemon.telemetry import TelemetryHub
+from bridge.daemon.prepare import InlinePreparer
 from bridge.frontends.socket.server import ControlSocketError, ControlSocketServer
 from tests.servo.conftest import Sim
 
@@ -69,7 +71,8 @@ def test_bridge_run_opens_no_network_socket(tmp_path: Path, sim: Sim) -> None:
 
 
 def _server(path: Path) -> ControlSocketServer:
-    return ControlSocketServer(path, Inbox(), TelemetryHub(), mode=0o660)
+    service = CommandService(Inbox(), SystemClock(), lease_ttl=5.0, preparer=InlinePreparer())
+    return ControlSocketServer(path, service, mode=0o660)
 
 
 def test_the_socket_is_not_served_in_a_directory_every_user_may_write(tmp_path: Path) -> None:
@@ -108,8 +111,12 @@ def test_the_socket_is_not_served_in_a_directory_of_another_user(tmp_path: Path)
 def test_files_are_data_never_code() -> None:
     # Configs are TOML (tomllib), keyframes CSV/JSON, recordings and descriptors text or bytes; nothing
     # in the project evaluates, executes or unpickles what it reads, and no subprocess runs a shell.
+    # The one pickle is the daemon talking to its own preparer process (bridge/daemon/prepare/frames.py)
+    # over that child's anonymous pipes, which nothing else can write to: it carries the jobs and their
+    # results (docs/SECURITY.md), never bytes from a file or a socket.
     forbidden_calls = {"eval", "exec", "compile", "__import__"}
     forbidden_modules = {"pickle", "marshal", "shelve", "yaml", "dill"}
+    private_pipe = ROOT / "bridge" / "daemon" / "prepare" / "frames.py"
     for path in [*(ROOT / "bridge").rglob("*.py"), *(ROOT / "firmware-sim" / "firmware_sim").rglob("*.py")]:
         tree = ast.parse(path.read_text(), str(path))
         for node in ast.walk(tree):
@@ -122,4 +129,6 @@ def test_files_are_data_never_code() -> None:
             if isinstance(node, ast.Import | ast.ImportFrom):
                 names = [a.name for a in node.names] if isinstance(node, ast.Import) else [node.module or ""]
                 for name in names:
+                    if path == private_pipe and name == "pickle":
+                        continue
                     assert name.split(".")[0] not in forbidden_modules, f"{path}:{node.lineno}: import {name}"

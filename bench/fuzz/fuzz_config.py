@@ -35,10 +35,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _harness  # the harness helpers sit next to this script (not a package)
 
 with atheris.instrument_imports(include=_harness.INSTRUMENT):
-    from bridge.cli._rig import check_input_device, make_bus
+    from bridge.cli._rig import check_input_device
     from bridge.clock import FakeClock
     from bridge.config import dump_config, parse_config
     from bridge.control.params import params_from_config
+    from bridge.daemon.build import make_bus
     from bridge.errors import InputError
     from bridge.hid import select as _select  # noqa: F401  (check_input_device imports it when called)
     from bridge.servo import bus as _bus  # noqa: F401  (make_bus imports it when called)

@@ -3,8 +3,8 @@ web page) sends them, and what the control step then does with the accepted ones
 
 Target: each line decoded as :mod:`bridge.frontends.socket.server` decodes it (``json.loads`` of the
 bytes; a ``ValueError``, ``UnicodeDecodeError`` or ``RecursionError`` is answered ``not a JSON line``),
-then :func:`bridge.daemon.messages.parse_message` against the default rig's parameters (or a rig with a
-roll joint), then the events of every accepted message through :func:`bridge.control.step.step` on a
+then the command registry's schemas (``bridge.daemon.commands.registry.REGISTRY``) against the default
+rig's parameters (or a rig with a roll joint), then the events of every accepted message through :func:`bridge.control.step.step` on a
 started state, tick after tick, as the daemon's loop runs them.
 
 Input: byte 0 selects the rig and the form of the rest: up to 16 lines as they are (a session on one
@@ -34,10 +34,11 @@ import _harness  # the harness helpers sit next to this script (not a package)
 
 with atheris.instrument_imports(include=_harness.INSTRUMENT):
     from bridge.config import Config, JointConfig
-    from bridge.control.events import Goto, Present
+    from bridge.control.events import Goto, Present, Rate
     from bridge.control.params import Params, params_from_config
     from bridge.control.step import State, initial_state, step
-    from bridge.daemon.messages import COMMANDS, MessageError, Op, parse_message
+    from bridge.daemon.commands.registry import REGISTRY
+    from bridge.daemon.commands.schema import MessageError
 
 
 def _params(roll: bool) -> Params:
@@ -52,6 +53,7 @@ _RIGS = (_params(False), _params(True))
 _FIELDS = (
     "pan_deg", "tilt_deg", "roll_deg", "q", "name", "on", "mode", "phase", "px", "py", "width",
     "height", "file", "speed", "loop", "interp", "action", "force", "id", "client", "cmd", "x",
+    "speed_deg_s", "pan_deg_s", "tilt_deg_s", "roll_deg_s", "timeout_s",
 )  # fmt: skip
 _VALUES: tuple[object, ...] = (
     *(0, 1, -1, 2, 10, 30, 85, 90, -90, 170, -170, 180, 300, 10**20, 10**400, -(10**400), 2**63),
@@ -67,7 +69,7 @@ def _built(fdp: atheris.FuzzedDataProvider) -> list[object]:
     """Messages made of the schema's commands and fields with edge-case values."""
     out: list[object] = []
     for _ in range(fdp.ConsumeIntInRange(1, _MAX_LINES)):
-        msg: dict[str, object] = {"cmd": fdp.PickValueInList(list(COMMANDS))}
+        msg: dict[str, object] = {"cmd": fdp.PickValueInList(list(REGISTRY.names))}
         for _ in range(fdp.ConsumeIntInRange(0, 5)):
             key = fdp.PickValueInList(list(_FIELDS))
             if fdp.ConsumeBool():
@@ -109,12 +111,13 @@ def TestOneInput(data: bytes) -> None:
                 continue
     for msg in messages:
         try:
-            parsed = parse_message(msg, params)
+            _, command = REGISTRY.parse(msg, params)
         except MessageError as exc:
             assert "\n" not in str(exc), str(exc)
             continue
-        if isinstance(parsed, Op):
-            continue
+        parsed = list(command.events)
+        if command.name == "rate":  # the loop makes a rate's event, with the deadman from its now
+            parsed = [Rate(command.args["rates"], now + command.args["timeout"])]
         for ev in parsed:
             if isinstance(ev, Goto) and ev.q is not None:
                 assert all(math.isfinite(c) for c in ev.q), ev
@@ -155,7 +158,7 @@ def seeds() -> list[bytes]:
 
 
 def dictionary() -> list[bytes]:
-    names = [f'"{n}"'.encode() for n in (*COMMANDS, *_FIELDS, "slerp", "nlerp", "squad")]
+    names = [f'"{n}"'.encode() for n in (*REGISTRY.names, *_FIELDS, "slerp", "nlerp", "squad")]
     return [*_harness.JSON_TOKENS, *names]
 
 

@@ -18,10 +18,10 @@ from typing import TYPE_CHECKING, Any
 from bridge.errors import InputError
 
 from ._remote import add_zenoh_args, remote_config, rig_key
-from ._services import Extension
 
 if TYPE_CHECKING:
-    from bridge.daemon.loop import Daemon
+    from bridge.daemon.build import FrontEnd
+    from bridge.daemon.commands.service import CommandService
 
 log = logging.getLogger(__name__)
 
@@ -36,7 +36,7 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     add_zenoh_args(p, listen=True)
 
 
-def remote_service(args: argparse.Namespace, cfg: Any) -> Extension | None:
+def remote_service(args: argparse.Namespace, cfg: Any) -> FrontEnd | None:
     key = args.remote or cfg.remote.key
     if not key:
         if args.zenoh_listen or args.zenoh_connect or args.zenoh_config:
@@ -48,12 +48,12 @@ def remote_service(args: argparse.Namespace, cfg: Any) -> Extension | None:
     zc = session_config(rcfg)  # Zenoh missing, a bad file or endpoint: exit 2 before anything opens
     args.no_default_hid = True  # remote input instead of the config's trackball, unless --hid says
 
-    def start(daemon: Daemon, stack: contextlib.ExitStack) -> None:
+    def start(commands: CommandService, config: Any, stack: contextlib.ExitStack) -> None:
         from bridge.frontends.remote.gimbal import GimbalService
 
         session = open_session(zc)
         stack.callback(close_session, session)
-        service = GimbalService(session, key, daemon.inbox, daemon.hub, daemon.clock, rcfg, boot=boot_id())
+        service = GimbalService(session, key, commands, commands.clock, rcfg, boot=boot_id())
         service.start()
         stack.callback(service.close)
         listening = ", ".join(rcfg.listen) or (

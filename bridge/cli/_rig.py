@@ -1,5 +1,5 @@
 """Shared by the commands that drive a rig (run, replay, record, demo): the config with the CLI's
-overrides, the servo bus, the trackball, the control socket, and the signal handlers.
+overrides, and the signal handlers (the daemon itself is built by :mod:`bridge.daemon.build`).
 
 Order matters for "bad input moves nothing": the config (and every file argument) is checked first;
 only then are devices opened.
@@ -18,29 +18,15 @@ from pathlib import Path
 from types import FrameType
 from typing import TYPE_CHECKING, Any
 
-from bridge.errors import DeviceError, InputError
+from bridge.errors import InputError
 
 if TYPE_CHECKING:
-    from bridge.clock import Clock
     from bridge.config import Config
     from bridge.daemon.loop import Daemon
-    from bridge.hid.source import HidBackend, HidrawSource
-    from bridge.servo.interface import ServoBus
 
 log = logging.getLogger(__name__)
 
-__all__ = [
-    "add_rig_args",
-    "handle_signals",
-    "int_arg",
-    "load_rig_config",
-    "make_bus",
-    "make_hid",
-    "open_hid",
-    "positive_float",
-    "start_daemon",
-    "tick_tolerance",
-]
+__all__ = ["add_rig_args", "handle_signals", "int_arg", "load_rig_config", "positive_float"]
 
 
 def positive_float(text: str) -> float:
@@ -122,73 +108,14 @@ def check_input_device(cfg: Config) -> None:
         raise InputError(f"{cfg.source}: input.device: {exc}") from None
 
 
-def tick_tolerance(cfg: Config) -> tuple[float, float, float]:
-    """One servo tick of each joint (rad), in (pan, tilt, roll) order: how close "arrived" is."""
-    from bridge.servo.units import MODEL_UNITS
-
-    tick = {j.axis: MODEL_UNITS[j.model].rad_per_tick for j in cfg.joints}
-    return (tick.get("pan", 0.0), tick.get("tilt", 0.0), tick.get("roll", float("inf")))
-
-
-def make_bus(cfg: Config, clock: Clock) -> ServoBus:
-    """The Dynamixel bus of ``cfg`` (not opened yet: :func:`start_daemon` sets it up). A joint limit no
-    tick can express (``zero_tick`` too near the end of the range) is bad input: exit 2, nothing opened."""
-    from bridge.servo.bus import DxlBus
-    from bridge.servo.interface import SetupError
-
-    try:
-        return DxlBus(cfg.bus, cfg.joints, cfg.policy, clock)
-    except SetupError as exc:
-        raise InputError(f"{cfg.source}: {exc}") from None
-
-
-def start_daemon(daemon: Daemon) -> None:
-    """Set the rig up (``Daemon.open``): a rig that does not match its config -> exit 2 (nothing
-    moved), a bus that is not there -> exit 1."""
-    from bridge.servo.interface import ServoBusError, SetupError
-
-    try:
-        daemon.open()
-    except SetupError as exc:
-        raise InputError(str(exc)) from None
-    except ServoBusError as exc:
-        raise DeviceError(str(exc)) from None
-
-
-def make_hid(selector_text: str, clock: Clock, *, backend: HidBackend | None = None) -> HidrawSource:
-    """The trackball's source (not opened yet: :func:`open_hid` opens it, after the bus is set up, so
-    that a missing bus is reported alone). ``backend``: another hidraw module (the demo's in-process
-    fake device); default hidapi's ``hidraw``."""
-    from bridge.hid.select import parse_selector
-    from bridge.hid.source import HidrawSource
-
-    return HidrawSource(parse_selector(selector_text), backend, clock=clock)
-
-
-def open_hid(src: HidrawSource, *, wait_for_it: bool = True) -> None:
-    """Open the trackball now, or (``wait_for_it``) scan for it until it is plugged in; a node this
-    user may not open is exit 1 (with the udev hint)."""
-    from bridge.hid.source import HidPermissionError, HidSourceError
-
-    try:
-        if wait_for_it:
-            src.open_later()
-        else:
-            src.open()
-    except HidPermissionError as exc:
-        raise DeviceError(str(exc).splitlines()[0] + " (see 'bridge devices' for the udev rule)") from None
-    except HidSourceError as exc:
-        raise DeviceError(str(exc)) from None
-
-
 @contextlib.contextmanager
-def handle_signals(daemon: Daemon, reload: Callable[[], None] | None = None) -> Iterator[None]:
-    """SIGINT/SIGTERM stop the loop (its shutdown policy applies); SIGHUP has the loop call ``reload``.
+def handle_signals(daemon: Daemon) -> Iterator[None]:
+    """SIGINT/SIGTERM stop the loop (its shutdown policy applies); SIGHUP has the daemon re-read its
+    config off the loop (``Daemon.request_reload``).
 
     The handlers only raise flags the loop looks at: a handler runs in the main thread between two
     bytecodes, possibly inside ``Event.wait`` holding the lock a wake-up or an inbox put would take."""
     previous: dict[int, Any] = {}
-    daemon.on_reload = reload
 
     def stop(signum: int, frame: FrameType | None) -> None:
         daemon.request_stop(signal.Signals(signum).name, wake=False)
@@ -199,9 +126,8 @@ def handle_signals(daemon: Daemon, reload: Callable[[], None] | None = None) -> 
     wanted: list[tuple[int, Callable[[int, FrameType | None], None]]] = [
         (signal.SIGINT, stop),
         (signal.SIGTERM, stop),
+        (signal.SIGHUP, hup),
     ]
-    if reload is not None:
-        wanted.append((signal.SIGHUP, hup))
     for sig, handler in wanted:
         previous[sig] = signal.signal(sig, handler)
     try:

@@ -5,7 +5,7 @@ Listed in ``bridge run``'s services (:data:`bridge.cli.run.OPTION_HOOKS`,
 :data:`bridge.cli.run.SERVICE_HOOKS`; :mod:`bridge.cli._services`); light, so ``bridge --help`` never
 imports aiohttp. The service hook checks ``--web`` (or ``web.bind``) and that aiohttp is installed
 before any device opens (a bad value or no aiohttp: exit 2, naming the fix); the extension it returns
-starts the server once the daemon is set up, prints where it is (and its token) on stderr, and registers
+starts the server (before the rig is set up), prints where it is (and its token) on stderr, and registers
 its shutdown on the run's exit stack.
 """
 
@@ -19,11 +19,10 @@ from typing import TYPE_CHECKING
 from bridge.config import parse_bind
 from bridge.errors import InputError
 
-from ._services import Extension
-
 if TYPE_CHECKING:
     from bridge.config import Config
-    from bridge.daemon.loop import Daemon
+    from bridge.daemon.build import FrontEnd
+    from bridge.daemon.commands.service import CommandService
 
 __all__ = ["INSTALL_HINT", "add_options", "service"]
 
@@ -44,7 +43,7 @@ def add_options(p: argparse.ArgumentParser) -> None:
     )
 
 
-def service(args: argparse.Namespace, cfg: Config) -> Extension | None:
+def service(args: argparse.Namespace, cfg: Config) -> FrontEnd | None:
     text = getattr(args, "web", None)
     where = "--web"
     if text is None:
@@ -61,11 +60,12 @@ def service(args: argparse.Namespace, cfg: Config) -> Extension | None:
         raise InputError(f"{where}: {INSTALL_HINT}") from None
     web_cfg = cfg.web
 
-    def start(daemon: Daemon, stack: contextlib.ExitStack) -> None:
+    def start(commands: CommandService, config: Config, stack: contextlib.ExitStack) -> None:
         from bridge.frontends.web.server import WebConsole, resolve_token
 
         console = WebConsole(
-            daemon,
+            commands,
+            config,
             host,
             port,
             token=resolve_token(web_cfg.token, host),

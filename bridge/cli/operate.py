@@ -76,6 +76,7 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     from bridge.clock import SystemClock
+    from bridge.daemon.build import make_hid, open_hid
     from bridge.frontends.remote.protocol import InputEncoder, has_wildcard
     from bridge.frontends.remote.session import (
         boot_id,
@@ -86,7 +87,7 @@ def _run(args: argparse.Namespace) -> int:
     )
 
     from ._paths import check_output_path
-    from ._rig import load_rig_config, make_hid, open_hid
+    from ._rig import load_rig_config
 
     cfg = load_rig_config(args)
     steer = [k for k in dict.fromkeys(args.remote) if not has_wildcard(k)]

@@ -210,11 +210,10 @@ def _live(args: argparse.Namespace) -> int:
     plot_path = None if args.plot is None else check_output_path(args.plot, "--plot")
     tel_path = None if args.telemetry is None else check_output_path(args.telemetry, "--telemetry")
 
-    from bridge.cli._rig import handle_signals, load_rig_config, make_bus, start_daemon, tick_tolerance
-    from bridge.clock import SystemClock
+    from bridge.cli._rig import handle_signals, load_rig_config
     from bridge.control.params import params_from_config
-    from bridge.daemon.inputs import ThreadedInput
-    from bridge.daemon.loop import Daemon, TickInfo
+    from bridge.daemon.build import DaemonParts, build_daemon, tick_tolerance
+    from bridge.daemon.loop import TickInfo
     from bridge.daemon.replay import ReplayRun, check_tour
     from bridge.daemon.telemetry import CSV_HEADER, csv_row
     from bridge.keyframes import load_keyframes
@@ -227,7 +226,6 @@ def _live(args: argparse.Namespace) -> int:
     tour = Tour(keyframes, args.interp)
     _warn_outside_limits(tour, params, args.file)
     approach = math.radians(args.approach_speed if args.approach_speed else cfg.motion.approach_speed_deg_s)
-    tolerance = tick_tolerance(cfg)
     replay = ReplayRun(
         tour,
         params,
@@ -235,29 +233,30 @@ def _live(args: argparse.Namespace) -> int:
         loops=args.loop,
         approach_speed=approach,
         arrival_timeout=cfg.motion.arrival_timeout_s,
-        tolerance=tolerance,
+        tolerance=tick_tolerance(cfg),
         name=Path(args.file).name,
     )
-    clock = SystemClock()
     rows: list[str] = []
-    with contextlib.ExitStack() as stack:
-        bus = make_bus(cfg, clock)
-        stack.callback(bus.close)
-        daemon = Daemon(cfg, bus, ThreadedInput(None), clock)
+    progress = _Progress(sys.stderr.isatty(), tour.end - tour.start, args.loop, args.speed)
+    t0: list[float] = []
+    built: list[DaemonParts] = []
+
+    def observe(info: TickInfo) -> None:
+        rows.append(csv_row(info.t - t0[0], info.state.target, info.state.command, info.present))
+        progress.show(replay)
+        if replay.done:
+            built[0].daemon.request_stop("replay done")
+
+    def on_built(parts: DaemonParts) -> None:
+        built.append(parts)
         # a signal from here on is a stop request, taken as the loop begins (setup included)
-        stack.enter_context(handle_signals(daemon))
-        start_daemon(daemon)
-        daemon.target_source = replay
-        t0 = clock.monotonic()
-        progress = _Progress(sys.stderr.isatty(), tour.end - tour.start, args.loop, args.speed)
+        stack.enter_context(handle_signals(parts.daemon))
 
-        def observe(info: TickInfo) -> None:
-            rows.append(csv_row(info.t - t0, info.state.target, info.state.command, info.present))
-            progress.show(replay)
-            if replay.done:
-                daemon.request_stop("replay done")
-
-        daemon.tick_observers.append(observe)
+    with contextlib.ExitStack() as stack:
+        parts = build_daemon(stack, cfg, observers=[observe], plan=replay, on_built=on_built)
+        parts.start()
+        daemon = parts.daemon
+        t0.append(parts.clock.monotonic())
         daemon.run(shutdown=False)
         interrupted = daemon.stop_reason != "replay done"
         # Ctrl-C: the configured shutdown policy; the tour's end: hold the last keyframe, torque on

@@ -16,31 +16,19 @@ import argparse
 import contextlib
 import logging
 import sys
-import threading
 from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from bridge.errors import DeviceError, InputError
-
 from . import _remote_opts, _web_opts
 from ._one_line import add_parser
 from ._paths import atomic_output, check_output_path
-from ._rig import (
-    add_rig_args,
-    handle_signals,
-    load_rig_config,
-    make_bus,
-    make_hid,
-    open_hid,
-    positive_float,
-    start_daemon,
-    tick_tolerance,
-    write_summary,
-)
-from ._services import Extension, OptionHook, ServiceHook
+from ._rig import add_rig_args, handle_signals, load_rig_config, positive_float, write_summary
+from ._services import OptionHook, ServiceHook
 
 if TYPE_CHECKING:
+    from bridge.daemon.build import DaemonParts, FrontEnd
+    from bridge.daemon.commands.service import CommandService
     from bridge.daemon.loop import TickInfo
 
 log = logging.getLogger(__name__)
@@ -77,8 +65,8 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
     p.set_defaults(func=_run, fast_exit=True)
 
 
-#: The services beside the loop (``_services``: remote operation, the web console): their option hooks
-#: add options to ``bridge run``, their service hooks return what to start once the daemon is set up.
+#: The front ends beside the control socket (``_services``: remote operation, the web console): their
+#: option hooks add options to ``bridge run``, their service hooks return the front end to start.
 OPTION_HOOKS: list[OptionHook] = [_remote_opts.add_run_options, _web_opts.add_options]
 SERVICE_HOOKS: list[ServiceHook] = [_remote_opts.remote_service, _web_opts.service]
 
@@ -93,7 +81,7 @@ def _run(args: argparse.Namespace) -> int:
         parse_selector(args.hid)  # bad selector: exit 2 before anything opens
     telemetry = None if args.telemetry is None else check_output_path(args.telemetry, "--telemetry")
     summary = None if args.summary is None else check_output_path(args.summary, "--summary")
-    extensions = [ext for hook in SERVICE_HOOKS if (ext := hook(args, cfg)) is not None]
+    front_ends = [fe for hook in SERVICE_HOOKS if (fe := hook(args, cfg)) is not None]
     cfg = with_options(
         args, cfg
     )  # the configuration this run uses: --print-config shows it, the run takes it
@@ -109,7 +97,7 @@ def _run(args: argparse.Namespace) -> int:
         summary=summary,
         config_path=args.config,
         overrides={"port": args.port, "baud": args.baud},
-        extensions=extensions,
+        front_ends=front_ends,
     )
 
 
@@ -145,80 +133,57 @@ def run_daemon(
     overrides: dict[str, Any] | None = None,
     hid_backend: Any = None,
     on_start: Callable[[], None] | None = None,
-    extensions: list[Extension] | None = None,
+    front_ends: list[FrontEnd] | None = None,
     tick_observers: list[Callable[[TickInfo], None]] | None = None,
+    on_built: Callable[[DaemonParts], None] | None = None,
 ) -> int:
-    """Open everything, run the loop, close everything. Shared with ``bridge record``."""
-    from bridge.clock import InterruptibleClock, SystemClock
-    from bridge.daemon.inputs import ThreadedInput
-    from bridge.daemon.loop import Daemon, Reload
-    from bridge.daemon.replay import enable_replay
+    """Build the daemon (:func:`bridge.daemon.build.build_daemon`), run the loop, close everything.
+    Shared with ``bridge record`` and ``bridge demo``."""
+    from bridge.daemon.build import build_daemon
     from bridge.daemon.sdnotify import notifier_from_env
     from bridge.daemon.telemetry import CSV_HEADER, csv_row, joints_deg
-    from bridge.frontends.socket.server import ControlSocketError, ControlSocketServer
 
-    clock = SystemClock()
     with contextlib.ExitStack() as stack:
-        bus = make_bus(cfg, clock)
-        stack.callback(bus.close)
-        stop_reader = threading.Event()
-        source = make_hid(hid, InterruptibleClock(stop_reader), backend=hid_backend) if hid else None
-        driver = ThreadedInput(source, stop_event=stop_reader)
-        daemon = Daemon(cfg, bus, driver, clock, notifier=notifier_from_env())
-
-        def reload() -> None:
-            if config_path is None:
-                log.warning("SIGHUP: no --config file to reload")
-                return
-            from bridge.config import load_config
-
-            try:
-                new = load_config(config_path).with_overrides(**(overrides or {}))
-            except InputError as exc:
-                log.error("SIGHUP: keeping the running config: %s", exc)
-                return
-            driver.inbox.put(Reload(new))
-
-        # from here on a SIGINT/SIGTERM is a stop request: one that comes while the rig is being set up or
-        # the services started is taken as soon as the loop runs, which applies policy.shutdown at once
-        stack.enter_context(handle_signals(daemon, reload))
-        enable_replay(daemon, tick_tolerance(cfg))
-        # The socket and the services (the web console, a Zenoh session) start before the rig is set up:
-        # they take up to a second or two, and once setup has armed the servos' Bus Watchdog the loop must
-        # tick within its time (100 ms) or the servos stop. Messages meanwhile wait in the inbox, and a
-        # service that cannot start (an address in use) is reported before anything has moved.
-        server = None
-        if cfg.socket.enabled:
-            path = cfg.socket.resolved_path()
-            server = ControlSocketServer(path, driver.inbox, daemon.hub, mode=cfg.socket.mode)
-            try:
-                server.start()
-            except ControlSocketError as exc:
-                raise DeviceError(str(exc)) from None
-            stack.callback(server.close)
-        for extension in extensions or ():
-            extension(daemon, stack)
-        start_daemon(daemon)
-        if source is not None:
-            open_hid(source)
-        daemon.tick_observers.extend(tick_observers or ())
+        observers: list[Callable[[TickInfo], None]] = list(tick_observers or ())
+        t0: list[float] = []
         if telemetry is not None:
             tmp = stack.enter_context(atomic_output(telemetry, "--telemetry"))
             fh = stack.enter_context(tmp.open("w", encoding="utf-8"))
             fh.write(CSV_HEADER + "\n")
-            t0 = clock.monotonic()
 
             def write_row(info: TickInfo) -> None:
-                fh.write(csv_row(info.t - t0, info.state.target, info.state.command, info.present) + "\n")
+                fh.write(csv_row(info.t - t0[0], info.state.target, info.state.command, info.present) + "\n")
 
-            daemon.tick_observers.append(write_row)
+            observers.append(write_row)
 
+        def built(parts: DaemonParts) -> None:
+            # from here on a SIGINT/SIGTERM is a stop request: one that comes while the front ends start
+            # or the rig is set up is taken as soon as the loop runs, which applies policy.shutdown at once
+            stack.enter_context(handle_signals(parts.daemon))
+            if on_built is not None:
+                on_built(parts)
+
+        parts = build_daemon(
+            stack,
+            cfg,
+            hid=hid,
+            hid_backend=hid_backend,
+            observers=observers,
+            notifier=notifier_from_env(),
+            config_path=config_path,
+            overrides=overrides,
+            front_ends=[*socket_front_end(cfg), *(front_ends or ())],
+            on_built=built,
+        )
+        parts.start()
+        daemon = parts.daemon
+        t0.append(parts.clock.monotonic())  # the telemetry's times count from here
         log.info("steering (%s)", cfg.source)
         if on_start is not None:
             on_start()
         result = daemon.run(duration)
         result["stop"] = daemon.stop_reason or "duration"
-        result["input"] = "none" if source is None else "hidraw"
+        result["input"] = "none" if parts.source is None else "hidraw"
         st = daemon.state
         result["final"] = {
             "target": joints_deg(st.target, cfg.has_roll),
@@ -228,3 +193,18 @@ def run_daemon(
         write_summary(summary, result)
         log.info("stopped (%s): %d ticks, %.1f Hz", result["stop"], result["ticks"], result["rate_hz"])
     return 0
+
+
+def socket_front_end(cfg: Any) -> list[FrontEnd]:
+    """The control socket, when ``socket.enabled``: served before the rig is set up."""
+    if not cfg.socket.enabled:
+        return []
+
+    def start(service: CommandService, config: Any, stack: contextlib.ExitStack) -> None:
+        from bridge.frontends.socket.server import ControlSocketServer
+
+        server = ControlSocketServer(config.socket.resolved_path(), service, mode=config.socket.mode)
+        server.start()  # ControlSocketError is a DeviceError: exit 1
+        stack.callback(server.close)
+
+    return [start]

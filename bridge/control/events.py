@@ -21,10 +21,12 @@ __all__ = [
     "Motion",
     "Pointer",
     "Present",
+    "Rate",
     "Recall",
     "Recenter",
     "SetHold",
     "SetMapping",
+    "Stop",
     "Store",
 ]
 
@@ -76,12 +78,30 @@ class Present:
 
 @dataclass(frozen=True, slots=True)
 class Goto:
-    """Set the target: joints (any of pan/tilt/roll; ``None`` keeps that joint's target) or a quaternion."""
+    """Set the target: joints (any of pan/tilt/roll; ``None`` keeps that joint's target) or a quaternion.
+    ``speed`` (rad/s): glide there no faster than this (within ``motion.max_speed``) until it arrives or
+    the target changes again; ``None``: at the motion limits."""
 
     pan: float | None = None
     tilt: float | None = None
     roll: float | None = None
     q: Quat | None = None
+    speed: float | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class Rate:
+    """Turn at these joint rates (rad/s, ``(pan, tilt, roll)``) until ``until`` (clock time, s): the
+    deadman. The target moves at the rates, held at the joint limits (no wind-up); a rate of zero on every
+    axis, the deadman's time, or any other target stops the motion where it is."""
+
+    rates: tuple[float, float, float]
+    until: float
+
+
+@dataclass(frozen=True, slots=True)
+class Stop:
+    """Stop where it is: rates end, the target becomes the command (the follower brakes)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -128,6 +148,8 @@ Event = (
     | InputResumed
     | Present
     | Goto
+    | Rate
+    | Stop
     | Home
     | Recall
     | Store

@@ -1,4 +1,4 @@
-"""The mappings from ball motion to a target orientation: arcball, trackball, rate and euler.
+"""The mappings from ball motion to a target orientation: one class per mode behind one Protocol.
 
 A trackball reports relative counts; the step keeps a virtual cursor in ball units (radius 1, y up),
 moved by ``counts / counts_per_unit`` (times the fine/coarse factor and the curve). What the mappings do
@@ -17,8 +17,11 @@ with it (``docs/control.md``):
 - ``euler``: the lecture's simple interface: a held ``euler:x|y|z`` button picks a world axis and motion
   turns about it; with none held, horizontal motion pans and vertical motion tilts.
 
-Pure functions on a :class:`Cursor`; the step (``bridge.control.step``) owns the state and projects
-every target onto the reachable set.
+Every mapping answers the same four things (:class:`Mapping`): relative cursor motion (``move``), an
+absolute pointer's press, drag and release (a browser's drag on a virtual ball), and the passing of time
+(``tick``). The step (``bridge.control.step``) owns the state, looks the mapping up by name in
+:data:`MAPPINGS` once per event, and projects every target onto the reachable set. The arcball's drag
+(:func:`arcball_drag`) is written once, for counts and pointers alike. Pure: no I/O, no clock.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Protocol
 
 from bridge.control.kinematics import Joints, Limits, project, quat_from_joints
 from bridge.rotation.balls import arcball, camera_delta, project_bell, project_sphere, trackball
@@ -33,7 +37,12 @@ from bridge.rotation.quaternion import Quat, Vec3, multiply, normalize
 
 __all__ = [
     "ARC_GAIN",
+    "MAPPINGS",
+    "MAX_PIECES",
     "Cursor",
+    "Mapping",
+    "MappingContext",
+    "arcball_drag",
     "arcball_move",
     "euler_move",
     "projector",
@@ -63,6 +72,58 @@ class Cursor:
 REST = Cursor()
 
 
+@dataclass(frozen=True, slots=True)
+class MappingContext:
+    """What a mapping needs besides the cursor and the target: the limits and the mapping's settings."""
+
+    limits: Limits
+    projection: str = "sphere"
+    grab_world: bool = False
+    anchor_radius: float = 0.8
+    rate_max: float = math.radians(90.0)
+    rate_return_s: float = 0.15
+    rate_deadzone: float = 0.05
+    idle_end_s: float = 0.3
+    idle_drag: bool = True  # mapping.drag == "idle": a drag ends after idle_end_s without motion
+    euler_axis: str = ""  # the world axis a held euler:AXIS button picks ("": pan/tilt)
+
+
+class Mapping(Protocol):
+    """One mapping mode. Each method returns the new cursor and target; the target is within limits."""
+
+    name: str
+
+    def move(
+        self, cur: Cursor, target: Joints, ux: float, uy: float, ctx: MappingContext
+    ) -> tuple[Cursor, Joints]:
+        """Relative cursor motion ``(ux, uy)`` in ball units (x right, y up)."""
+        ...
+
+    def press(self, cur: Cursor, target: Joints, x: float, y: float) -> Cursor:
+        """An absolute pointer went down at ``(x, y)``: the drag starts there."""
+        ...
+
+    def drag(
+        self, cur: Cursor, target: Joints, x: float, y: float, ctx: MappingContext
+    ) -> tuple[Cursor, Joints]:
+        """The held pointer moved to ``(x, y)``."""
+        ...
+
+    def release(self, cur: Cursor) -> Cursor:
+        """The pointer went up."""
+        ...
+
+    def drag_button(self, cur: Cursor, pressed: bool) -> Cursor:
+        """A ``drag`` button went down (``pressed``) or up (``mapping.drag = "button"``)."""
+        ...
+
+    def tick(
+        self, cur: Cursor, target: Joints, dt: float, idle: float, ctx: MappingContext
+    ) -> tuple[Cursor, Joints]:
+        """``dt`` s passed; ``idle`` s since the last motion."""
+        ...
+
+
 def projector(name: str) -> Callable[[float, float], Vec3]:
     return project_bell if name == "bell" else project_sphere
 
@@ -84,6 +145,22 @@ def _pieces(dx: float, dy: float, radius: float) -> tuple[int, float, float]:
     return n, dx / n, dy / n
 
 
+def arcball_drag(
+    anchor: tuple[float, float],
+    anchor_q: Quat,
+    pos: tuple[float, float],
+    target: Joints,
+    limits: Limits,
+    projection: str,
+    grab_world: bool,
+) -> tuple[Joints, bool]:
+    """The arcball's target for a drag from ``anchor`` (orientation ``anchor_q`` there) to ``pos``:
+    ``q0 * d(arcball(P(p0), P(p1)))``, projected onto the limits (``True``: the projection moved it)."""
+    proj = projector(projection)
+    d = camera_delta(arcball(proj(*anchor), proj(*pos)), grab_world=grab_world)
+    return project(normalize(multiply(anchor_q, d)), limits, target)
+
+
 def arcball_move(
     cur: Cursor,
     target: Joints,
@@ -95,7 +172,6 @@ def arcball_move(
     anchor_radius: float,
 ) -> tuple[Cursor, Joints]:
     """Move the cursor by ``(dx, dy)`` ball units within a drag (started here if needed)."""
-    proj = projector(projection)
     if not cur.dragging:
         cur = Cursor((0.0, 0.0), (0.0, 0.0), quat_from_joints(target), True)
     n, sx, sy = _pieces(dx, dy, anchor_radius)
@@ -107,9 +183,8 @@ def arcball_move(
             q0 = quat_from_joints(target)
             anchor = (0.0, 0.0)
             nx, ny = sx, sy
-        d = camera_delta(arcball(proj(*anchor), proj(nx, ny)), grab_world=grab_world)
-        target, clamped = project(normalize(multiply(q0, d)), limits, target)
         pos = (nx, ny)
+        target, clamped = arcball_drag(anchor, q0, pos, target, limits, projection, grab_world)
         if clamped:
             # a limit held the target: re-anchor there so that motion back reverses at once
             q0 = quat_from_joints(target)
@@ -128,7 +203,6 @@ def trackball_move(
     anchor_radius: float,
 ) -> tuple[Cursor, Joints]:
     """Roll the ball by ``(dx, dy)``: each piece composes the rotation between successive ball points."""
-    proj = projector(projection)
     n, sx, sy = _pieces(dx, dy, anchor_radius)
     pos = cur.pos if cur.dragging else (0.0, 0.0)
     for _ in range(n):
@@ -136,10 +210,24 @@ def trackball_move(
         if math.hypot(nx, ny) > anchor_radius:
             pos = (0.0, 0.0)
             nx, ny = sx, sy
-        d = camera_delta(trackball(proj(*pos), proj(nx, ny)), grab_world=grab_world)
-        target, _ = project(normalize(multiply(quat_from_joints(target), d)), limits, target)
+        target = _roll(pos, (nx, ny), target, limits, projection, grab_world)
         pos = (nx, ny)
     return Cursor(pos, (0.0, 0.0), cur.anchor_q, True), target
+
+
+def _roll(
+    p0: tuple[float, float],
+    p1: tuple[float, float],
+    target: Joints,
+    limits: Limits,
+    projection: str,
+    grab_world: bool,
+) -> Joints:
+    """The trackball's rotation from ball point ``p0`` to ``p1`` composed onto ``target``."""
+    proj = projector(projection)
+    d = camera_delta(trackball(proj(*p0), proj(*p1)), grab_world=grab_world)
+    joints, _ = project(normalize(multiply(quat_from_joints(target), d)), limits, target)
+    return joints
 
 
 def euler_move(target: Joints, ux: float, uy: float, axis: str, limits: Limits) -> Joints:
@@ -189,3 +277,148 @@ def rate_tick(
         )
     decay = math.exp(-dt / return_s)
     return (pos[0] * decay, pos[1] * decay), target
+
+
+class _Ball:
+    """What the arcball and the trackball share: a drag that ends on release, or after idle time."""
+
+    name = ""
+
+    def release(self, cur: Cursor) -> Cursor:
+        return REST
+
+    def drag_button(self, cur: Cursor, pressed: bool) -> Cursor:
+        return cur if pressed else REST
+
+    def tick(
+        self, cur: Cursor, target: Joints, dt: float, idle: float, ctx: MappingContext
+    ) -> tuple[Cursor, Joints]:
+        if cur.dragging and not cur.held and ctx.idle_drag and idle >= ctx.idle_end_s:
+            return REST, target
+        return cur, target
+
+
+class ArcballMapping(_Ball):
+    """Shoemake's arcball: absolute within a drag (:func:`arcball_drag`)."""
+
+    name = "arcball"
+
+    def move(
+        self, cur: Cursor, target: Joints, ux: float, uy: float, ctx: MappingContext
+    ) -> tuple[Cursor, Joints]:
+        return arcball_move(
+            cur, target, ux, uy, ctx.limits, ctx.projection, ctx.grab_world, ctx.anchor_radius
+        )
+
+    def press(self, cur: Cursor, target: Joints, x: float, y: float) -> Cursor:
+        return Cursor((x, y), (x, y), quat_from_joints(target), True, held=True)
+
+    def drag(
+        self, cur: Cursor, target: Joints, x: float, y: float, ctx: MappingContext
+    ) -> tuple[Cursor, Joints]:
+        target, clamped = arcball_drag(
+            cur.anchor, cur.anchor_q, (x, y), target, ctx.limits, ctx.projection, ctx.grab_world
+        )
+        anchor, q0 = cur.anchor, cur.anchor_q
+        if clamped:
+            anchor, q0 = (x, y), quat_from_joints(target)
+        return Cursor((x, y), anchor, q0, True, held=True), target
+
+
+class TrackballMapping(_Ball):
+    """Gortler/Bell's trackball: the rotation between successive ball points, composed."""
+
+    name = "trackball"
+
+    def move(
+        self, cur: Cursor, target: Joints, ux: float, uy: float, ctx: MappingContext
+    ) -> tuple[Cursor, Joints]:
+        return trackball_move(
+            cur, target, ux, uy, ctx.limits, ctx.projection, ctx.grab_world, ctx.anchor_radius
+        )
+
+    def press(self, cur: Cursor, target: Joints, x: float, y: float) -> Cursor:
+        return Cursor((x, y), (0.0, 0.0), cur.anchor_q, True, held=True)
+
+    def drag(
+        self, cur: Cursor, target: Joints, x: float, y: float, ctx: MappingContext
+    ) -> tuple[Cursor, Joints]:
+        target = _roll(cur.pos, (x, y), target, ctx.limits, ctx.projection, ctx.grab_world)
+        return Cursor((x, y), (0.0, 0.0), cur.anchor_q, True, held=True), target
+
+
+class RateMapping:
+    """A spring-loaded virtual stick: its offset sets the pan and tilt rates (:func:`rate_tick`)."""
+
+    name = "rate"
+
+    def move(
+        self, cur: Cursor, target: Joints, ux: float, uy: float, ctx: MappingContext
+    ) -> tuple[Cursor, Joints]:
+        px, py = cur.pos[0] + ux, cur.pos[1] + uy
+        n = math.hypot(px, py)
+        if n > 1.0:
+            px, py = px / n, py / n
+        return Cursor((px, py), (0.0, 0.0), cur.anchor_q, True), target
+
+    def press(self, cur: Cursor, target: Joints, x: float, y: float) -> Cursor:
+        return Cursor((x, y), (0.0, 0.0), cur.anchor_q, True, held=True)
+
+    def drag(
+        self, cur: Cursor, target: Joints, x: float, y: float, ctx: MappingContext
+    ) -> tuple[Cursor, Joints]:
+        return Cursor((x, y), (0.0, 0.0), cur.anchor_q, True, held=True), target
+
+    def release(self, cur: Cursor) -> Cursor:
+        # the pointer lets go of the stick: it springs back from where it was held
+        return Cursor(cur.pos, (0.0, 0.0), cur.anchor_q, cur.dragging, held=False)
+
+    def drag_button(self, cur: Cursor, pressed: bool) -> Cursor:
+        return REST  # the stick starts (and ends) at the centre
+
+    def tick(
+        self, cur: Cursor, target: Joints, dt: float, idle: float, ctx: MappingContext
+    ) -> tuple[Cursor, Joints]:
+        if not (cur.dragging and dt > 0):
+            return cur, target
+        pos, target = rate_tick(
+            cur.pos,
+            target,
+            dt,
+            ctx.rate_max,
+            ctx.rate_return_s,
+            ctx.rate_deadzone,
+            ctx.limits,
+            ctx.grab_world,
+        )
+        if cur.held:  # a pointer holds the stick where it is: no spring back
+            pos = cur.pos
+        return Cursor(pos, (0.0, 0.0), cur.anchor_q, math.hypot(*pos) > 1e-6, cur.held), target
+
+
+class EulerMapping(_Ball):
+    """Turns about a world axis (a held ``euler:AXIS`` button), or pan and tilt directly."""
+
+    name = "euler"
+
+    def move(
+        self, cur: Cursor, target: Joints, ux: float, uy: float, ctx: MappingContext
+    ) -> tuple[Cursor, Joints]:
+        sign = -1.0 if ctx.grab_world else 1.0
+        return cur, euler_move(target, sign * ux, sign * uy, ctx.euler_axis, ctx.limits)
+
+    def press(self, cur: Cursor, target: Joints, x: float, y: float) -> Cursor:
+        return Cursor((x, y), (0.0, 0.0), cur.anchor_q, True, held=True)
+
+    def drag(
+        self, cur: Cursor, target: Joints, x: float, y: float, ctx: MappingContext
+    ) -> tuple[Cursor, Joints]:
+        ux, uy = x - cur.pos[0], y - cur.pos[1]
+        cur, target = self.move(cur, target, ux, uy, ctx)
+        return Cursor((x, y), (0.0, 0.0), cur.anchor_q, True, held=True), target
+
+
+#: Every mapping, by the name the config, the messages and the buttons use (in ``next_mapping`` order).
+MAPPINGS: dict[str, Mapping] = {
+    m.name: m for m in (ArcballMapping(), TrackballMapping(), RateMapping(), EulerMapping())
+}

@@ -5,9 +5,11 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import cached_property
 
 from bridge.config import MAPPING_MODES, Config, parse_action
 from bridge.control.kinematics import Joints, Limits
+from bridge.control.mappings import MappingContext
 from bridge.rotation.gimbal import JointLimits
 
 __all__ = ["MappingParams", "Params", "params_from_config"]
@@ -52,7 +54,24 @@ class Params:
     presets: Mapping[str, Joints] = field(default_factory=dict)
     input_lost: str = "hold"
     input_lost_timeout_s: float = 1.0
+    rate_timeout_s: float = 0.5
     modes: tuple[str, ...] = MAPPING_MODES
+
+    @cached_property
+    def mapping_context(self) -> MappingContext:
+        """The mappings' settings (:mod:`bridge.control.mappings`), made once."""
+        m = self.mapping
+        return MappingContext(
+            limits=self.limits,
+            projection=m.projection,
+            grab_world=m.grab_world,
+            anchor_radius=m.anchor_radius,
+            rate_max=m.rate_max,
+            rate_return_s=m.rate_return_s,
+            rate_deadzone=m.rate_deadzone,
+            idle_end_s=m.idle_end_s,
+            idle_drag=m.drag == "idle",
+        )
 
 
 def params_from_config(cfg: Config) -> Params:
@@ -104,6 +123,7 @@ def params_from_config(cfg: Config) -> Params:
         presets=presets,
         input_lost=cfg.policy.input_lost,
         input_lost_timeout_s=cfg.policy.input_lost_timeout_s,
+        rate_timeout_s=cfg.policy.rate_timeout_s,
     )
 
 

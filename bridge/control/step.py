@@ -8,8 +8,9 @@ readings) and advances time to ``now``:
    head moved beyond them): nothing jumps at start or after a reconnect. Motion goes
    through the mapping to a new target, which is projected onto the joint limits at once; buttons and
    the wheel trigger their actions (``params.buttons``/``params.wheel``).
-2. Time: a drag ends after ``idle_end_s`` without motion; the rate stick integrates and springs back;
-   with the ``neutral`` input-lost policy the target becomes home once the input has been gone for
+2. Time: the mapping's time step (a drag ends after ``idle_end_s`` without motion; the rate stick
+   integrates and springs back); a rate command turns the target until its deadman time; with the
+   ``neutral`` input-lost policy the target becomes home once the input has been gone for
    ``input_lost_timeout_s``.
 3. The command follows the target (:func:`bridge.control.follower.follow`) under the speed and
    acceleration bounds.
@@ -19,6 +20,7 @@ The state is never mutated: the step returns a new one. Pure: no I/O, no clock, 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -34,17 +36,17 @@ from bridge.control.events import (
     Motion,
     Pointer,
     Present,
+    Rate,
     Recall,
     Recenter,
     SetHold,
     SetMapping,
+    Stop,
     Store,
 )
 from bridge.control.follower import follow
-from bridge.control.kinematics import Joints, project, quat_from_joints
+from bridge.control.kinematics import Joints, project
 from bridge.control.params import Params
-from bridge.rotation.balls import arcball, camera_delta, trackball
-from bridge.rotation.quaternion import multiply, normalize
 
 __all__ = ["Command", "State", "initial_state", "step"]
 
@@ -72,6 +74,9 @@ class State:
     lost_since: float | None = None
     lost_handled: bool = False
     presets: Mapping[str, Joints] = field(default_factory=dict)
+    rate: Joints = _ZERO3  # rad/s of a rate command (zero: none)
+    rate_until: float = -math.inf  # the rate command's deadman: it ends at this clock time
+    speed_cap: float | None = None  # rad/s of a goto with a speed, until it arrives or the target changes
 
 
 @dataclass(frozen=True, slots=True)
@@ -112,12 +117,27 @@ class _Step:
 
     # -- helpers ------------------------------------------------------------------------------------
     def set_target(self, j: Joints, *, end_drag: bool = True) -> None:
+        """A new target from a command (goto, home, preset, a stop): it ends a rate command and a goto's
+        speed, and (``end_drag``) the drag."""
         j = self.p.limits.clamp(j)
         if j != self.s.target:
             self.changed = True
         self.s.target = j
+        self.end_motion()
         if end_drag:
             self.s.cursor = mp.REST
+
+    def end_motion(self) -> None:
+        s = self.s
+        s.rate = _ZERO3
+        s.rate_until = -math.inf
+        s.speed_cap = None
+
+    def context(self) -> mp.MappingContext:
+        """The mapping's settings, with the world axis of a held ``euler:AXIS`` button."""
+        ctx = self.p.mapping_context
+        held, axis = self.held_kind("euler")
+        return dataclasses.replace(ctx, euler_axis=axis) if held else ctx
 
     def stop_here(self) -> None:
         """Hold: the target becomes the command (the follower brakes within its bound)."""
@@ -216,76 +236,39 @@ class _Step:
 
     def move(self, ux: float, uy: float) -> None:
         """Cursor motion in ball units (x right, y up) through the current mapping."""
-        s, m, lim = self.s, self.p.mapping, self.p.limits
+        s = self.s
         before = s.target
-        if s.mode == "arcball":
-            s.cursor, s.target = mp.arcball_move(
-                s.cursor, s.target, ux, uy, lim, m.projection, m.grab_world, m.anchor_radius
-            )
-        elif s.mode == "trackball":
-            s.cursor, s.target = mp.trackball_move(
-                s.cursor, s.target, ux, uy, lim, m.projection, m.grab_world, m.anchor_radius
-            )
-        elif s.mode == "rate":
-            px, py = s.cursor.pos[0] + ux, s.cursor.pos[1] + uy
-            n = math.hypot(px, py)
-            if n > 1.0:
-                px, py = px / n, py / n
-            s.cursor = mp.Cursor((px, py), (0.0, 0.0), s.cursor.anchor_q, True)
-        else:
-            _, axis = self.held_kind("euler")
-            sign = -1.0 if m.grab_world else 1.0
-            s.target = mp.euler_move(s.target, sign * ux, sign * uy, axis, lim)
+        s.cursor, s.target = mp.MAPPINGS[s.mode].move(s.cursor, s.target, ux, uy, self.context())
         if s.target != before:
             self.changed = True
+            self.end_motion()
 
     def pointer(self, ev: Pointer) -> None:
         """A drag on a virtual ball (absolute ball coordinates): the same mappings as the counts."""
-        s, m, lim = self.s, self.p.mapping, self.p.limits
+        s = self.s
         s.last_motion_t = self.now
         if not s.started or s.hold or s.fault_hold:
             return
+        mapping = mp.MAPPINGS[s.mode]
         if ev.phase == "down":
-            if s.mode == "arcball":
-                s.cursor = mp.Cursor((ev.x, ev.y), (ev.x, ev.y), quat_from_joints(s.target), True, held=True)
-            else:
-                s.cursor = mp.Cursor((ev.x, ev.y), (0.0, 0.0), s.cursor.anchor_q, True, held=True)
+            s.cursor = mapping.press(s.cursor, s.target, ev.x, ev.y)
             return
         if ev.phase == "up":
-            if s.mode != "rate":
-                s.cursor = mp.REST
+            s.cursor = mapping.release(s.cursor)
             return
         if not s.cursor.dragging:
             return
         before = s.target
-        if s.mode == "arcball":
-            proj = mp.projector(m.projection)
-            d = camera_delta(arcball(proj(*s.cursor.anchor), proj(ev.x, ev.y)), grab_world=m.grab_world)
-            s.target, clamped = project(normalize(multiply(s.cursor.anchor_q, d)), lim, s.target)
-            anchor, q0 = s.cursor.anchor, s.cursor.anchor_q
-            if clamped:
-                anchor, q0 = (ev.x, ev.y), quat_from_joints(s.target)
-            s.cursor = mp.Cursor((ev.x, ev.y), anchor, q0, True, held=True)
-        elif s.mode == "trackball":
-            proj = mp.projector(m.projection)
-            d = camera_delta(trackball(proj(*s.cursor.pos), proj(ev.x, ev.y)), grab_world=m.grab_world)
-            s.target, _ = project(normalize(multiply(quat_from_joints(s.target), d)), lim, s.target)
-            s.cursor = mp.Cursor((ev.x, ev.y), (0.0, 0.0), s.cursor.anchor_q, True, held=True)
-        elif s.mode == "rate":
-            s.cursor = mp.Cursor((ev.x, ev.y), (0.0, 0.0), s.cursor.anchor_q, True, held=True)
-        else:
-            ux, uy = ev.x - s.cursor.pos[0], ev.y - s.cursor.pos[1]
-            self.move(ux, uy)
-            s.cursor = mp.Cursor((ev.x, ev.y), (0.0, 0.0), s.cursor.anchor_q, True, held=True)
+        s.cursor, s.target = mapping.drag(s.cursor, s.target, ev.x, ev.y, self.context())
         if s.target != before:
             self.changed = True
+            self.end_motion()
 
     def action(self, action: tuple[str, str], *, pressed: bool) -> None:
         kind, arg = action
         s = self.s
         if kind == "drag":
-            if not pressed or s.mode == "rate":
-                s.cursor = mp.REST
+            s.cursor = mp.MAPPINGS[s.mode].drag_button(s.cursor, pressed)
             return
         if not pressed:
             return
@@ -349,6 +332,24 @@ class _Step:
                 t[2] if ev.roll is None else ev.roll,
             )
         self.set_target(j)
+        if ev.speed is not None:
+            s.speed_cap = ev.speed
+
+    def rate(self, ev: Rate) -> None:
+        s = self.s
+        if not s.started or s.fault_hold:
+            return
+        if not any(ev.rates) or ev.until <= self.now:
+            if s.rate != _ZERO3:
+                self.stop_here()
+            return
+        self.set_target(s.target)  # ends a goto's speed and the drag
+        s.rate = ev.rates
+        s.rate_until = ev.until
+
+    def stop(self) -> None:
+        if self.s.started:
+            self.stop_here()
 
     def input_lost(self) -> None:
         s = self.s
@@ -368,28 +369,15 @@ class _Step:
 
     # -- time ---------------------------------------------------------------------------------------
     def advance(self, dt: float) -> None:
-        s, m = self.s, self.p.mapping
-        if s.mode == "rate":
-            if s.cursor.dragging and dt > 0:
-                pos, target = mp.rate_tick(
-                    s.cursor.pos, s.target, dt, m.rate_max, m.rate_return_s, m.rate_deadzone,
-                    self.p.limits, m.grab_world,
-                )  # fmt: skip
-                if target != s.target:
-                    self.changed = True
-                s.target = target
-                if s.cursor.held:  # a pointer holds the stick where it is: no spring back
-                    pos = s.cursor.pos
-                s.cursor = mp.Cursor(
-                    pos, (0.0, 0.0), s.cursor.anchor_q, math.hypot(*pos) > 1e-6, s.cursor.held
-                )
-        elif (
-            s.cursor.dragging
-            and not s.cursor.held
-            and self.p.mapping.drag == "idle"
-            and self.now - s.last_motion_t >= m.idle_end_s
-        ):
-            s.cursor = mp.REST
+        s = self.s
+        before = s.target
+        s.cursor, s.target = mp.MAPPINGS[s.mode].tick(
+            s.cursor, s.target, dt, self.now - s.last_motion_t, self.context()
+        )
+        if s.target != before:
+            self.changed = True
+        if s.rate != _ZERO3:
+            self.turn(dt)
         if (
             not s.input_ok
             and not s.lost_handled
@@ -402,10 +390,35 @@ class _Step:
         if s.started:
             lim = self.p.limits
             cmd, vel = follow(
-                s.command, s.velocity, s.target, dt, self.p.max_speed, self.p.max_accel, lim.lo, lim.hi
+                s.command, s.velocity, s.target, dt, self.max_speed(dt), self.p.max_accel, lim.lo, lim.hi
             )
             s.command = (cmd[0], cmd[1], cmd[2])
             s.velocity = (vel[0], vel[1], vel[2])
+            if s.speed_cap is not None and s.command == s.target and s.velocity == _ZERO3:
+                s.speed_cap = None  # arrived: the goto's speed is done
+
+    def turn(self, dt: float) -> None:
+        """A rate command: the target turns at the rates over the part of the step before the deadman,
+        held at the joint limits (the rate does not wind up beyond them)."""
+        s = self.s
+        span = min(self.now, s.rate_until) - (self.now - dt)
+        if span > 0.0:
+            r, t = s.rate, s.target
+            moved = self.p.limits.clamp((t[0] + r[0] * span, t[1] + r[1] * span, t[2] + r[2] * span))
+            if moved != t:
+                self.changed = True
+            s.target = moved
+        if self.now >= s.rate_until:
+            self.stop_here()  # the deadman: the sender went quiet
+
+    def max_speed(self, dt: float) -> float:
+        """The speed bound of this step: ``max_speed``, or a goto's lower speed, approached from the
+        current speed within the acceleration bound (a lower speed never brakes harder than that)."""
+        p, s = self.p, self.s
+        if s.speed_cap is None:
+            return p.max_speed
+        now = math.hypot(*s.velocity)
+        return min(p.max_speed, max(s.speed_cap, now - p.max_accel * dt))
 
 
 def _bits(mask: int) -> Iterable[int]:
@@ -438,6 +451,9 @@ def _clone(s: State) -> State:
     n.lost_since = s.lost_since
     n.lost_handled = s.lost_handled
     n.presets = s.presets
+    n.rate = s.rate
+    n.rate_until = s.rate_until
+    n.speed_cap = s.speed_cap
     return n
 
 
@@ -449,6 +465,7 @@ def _quiet(state: State, events: Sequence[Event], params: Params) -> bool:
         and not state.cursor.dragging
         and state.velocity == _ZERO3
         and state.command == state.target
+        and state.rate == _ZERO3
         and (state.input_ok or state.lost_handled or params.input_lost != "neutral")
     ):
         return False
@@ -481,6 +498,10 @@ def step(state: State, events: Iterable[Event], now: float, params: Params) -> t
             w.pointer(ev)
         elif isinstance(ev, Goto):
             w.goto(ev)
+        elif isinstance(ev, Rate):
+            w.rate(ev)
+        elif isinstance(ev, Stop):
+            w.stop()
         elif isinstance(ev, Home):
             w.go(params.home)
         elif isinstance(ev, Recall):

@@ -1,49 +1,13 @@
-"""The loop's inbox: what other threads (the trackball reader, the control socket, remote links, the web
-console) hand to the loop, and the wake-up that makes the loop act on it at once."""
+"""The loop's inbox: what other threads hand to the loop (the trackball reader's batches, the command
+service's tickets and streamed events, the preparer's results), and the wake-up that makes the loop act
+on it at once."""
 
 from __future__ import annotations
 
 import threading
 from collections import deque
-from collections.abc import Callable
-from dataclasses import dataclass, field
-from typing import Any
 
-__all__ = ["Inbox", "Request", "Steer"]
-
-
-@dataclass
-class Request:
-    """A message that needs the loop (its state, or a change only the loop may make) and an answer.
-
-    The loop calls ``answer(reply)`` once; the sender waits for it with :meth:`wait`.
-    """
-
-    message: Any  # a decoded JSON value (parse_message refuses what is not an object)
-    client: str = "local"
-    _done: threading.Event = field(default_factory=threading.Event, repr=False)
-    reply: dict[str, Any] | None = None
-    on_reply: Callable[[dict[str, Any]], None] | None = None
-
-    def answer(self, reply: dict[str, Any]) -> None:
-        self.reply = reply
-        self._done.set()
-        if self.on_reply is not None:
-            self.on_reply(reply)
-
-    def wait(self, timeout: float) -> dict[str, Any] | None:
-        return self.reply if self._done.wait(timeout) else None
-
-
-@dataclass
-class Steer:
-    """Control events from a remote client (an operator over Zenoh, a web page): applied only while
-    ``client`` may steer (the lease, :mod:`bridge.daemon.lease`); ``t_first`` is when the client's input
-    was read, for latency figures."""
-
-    client: str
-    events: list[Any]
-    t_first: float | None = None
+__all__ = ["Inbox"]
 
 
 class Inbox:

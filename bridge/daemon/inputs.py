@@ -63,6 +63,8 @@ class InputDriver(Protocol):
     inbox: Inbox
     #: whether the trackball is there (``None``: no HID source): the state's ``trackball``
     connected: bool | None
+    #: what stopped the reader (the loop stops with it), or ``None``
+    error: BaseException | None
 
     def start(self) -> None: ...
 
@@ -145,6 +147,7 @@ class DirectInput:
         self.clock = clock
         self.inbox = inbox if inbox is not None else Inbox()
         self.connected: bool | None = None if source is None else source.connected
+        self.error: BaseException | None = None
 
     def start(self) -> None:
         """Nothing to start: the loop drives the source."""

@@ -1,17 +1,26 @@
-"""The daemon loop: trackball and messages in, goal positions out, at once and at a floor rate.
+"""The daemon loop: read, update, write -- trackball and commands in, goal positions out.
 
-Each iteration waits for input (a trackball batch, an inbox message) or the next deadline, whichever
-comes first. An input that changes the target is stepped and written at once; at each deadline (the
-control rate, 200 Hz by default) the loop reads the servos, steps the command toward the target and
-writes it. Deadlines are absolute (``t0 + k / rate``): a late tick does not shift the ones after it;
-ticks that could not happen at all are counted as overruns, and each tick's lateness is kept as jitter.
-Time comes from the injected clock; with :class:`~bridge.daemon.inputs.DirectInput`, the fake HID
-backend and :class:`~bridge.servo.fake.FakeServoBus` the loop runs on a fake clock with exact asserts.
+Each iteration waits for input (a trackball batch, a command) or the next deadline, whichever comes
+first. An input that changes the target is stepped and written at once; at each deadline (the control
+rate, 200 Hz by default) the loop reads the servos, steps the command toward the target and writes it.
+Deadlines are absolute (``t0 + k / rate``): a late tick does not shift the ones after it; ticks that
+could not happen at all are counted as overruns, and each tick's lateness is kept as jitter.
 
-At start the target and the command are where the servos are (``bus.open()``'s reading), and so again
-after every reading that says ``restarted`` (reconnect, reboot). Shutdown (:meth:`Daemon.request_stop`,
-from SIGINT/SIGTERM) applies ``policy.shutdown`` (hold: goals = present, torque on; torque_off) and
-returns from :meth:`Daemon.run` within one control period plus the bus's last transaction.
+The loop is a small composition of parts, each given to it when it is built (:mod:`bridge.daemon.build`):
+
+- the **router** (:mod:`bridge.daemon.router`): inbox items -> control events; tickets applied by the
+  command registry's handlers and answered after the step;
+- the **plan**: a target source a command started (a replay), asked each tick;
+- the **stats** (:mod:`bridge.daemon.stats`): bounded counters and histograms;
+- **telemetry**: a record to the hub every few ticks while someone streams;
+- **reload**: SIGHUP has the preparer re-read the config off the loop; the loop swaps it in;
+- **shutdown**: the stop policy (hold or torque off), then the devices.
+
+It never waits on a request's work: files are read and checked by the preparer, ``state`` and ``stats``
+are answered by the command service from what the loop publishes, and a plan that ends is handed to
+the preparer's thread to be freed. Time comes from the injected clock; with
+:class:`~bridge.daemon.inputs.DirectInput`, the fake HID backend and
+:class:`~bridge.servo.fake.FakeServoBus` the loop runs on a fake clock with exact asserts.
 """
 
 from __future__ import annotations
@@ -21,27 +30,31 @@ import logging
 import math
 import os
 import time
-from array import array
-from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
-from typing import Any, cast
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
 
 from bridge.clock import Clock
 from bridge.config import Config
-from bridge.control.events import ClearHold, Event, Present, Recall
+from bridge.control.events import Event, Present
 from bridge.control.kinematics import Joints
 from bridge.control.params import Params, params_from_config
 from bridge.control.step import Command, State, initial_state, step
-from bridge.daemon.inbox import Request, Steer
-from bridge.daemon.inputs import HidBatch, InputDriver
-from bridge.daemon.lease import Lease
-from bridge.daemon.messages import READ_ONLY, MessageError, Op, parse_message
+from bridge.daemon.commands.registry import Plan, Reply
+from bridge.daemon.commands.schema import Command as Request
+from bridge.daemon.commands.service import CommandService
+from bridge.daemon.inputs import InputDriver
+from bridge.daemon.prepare import InlinePreparer
+from bridge.daemon.prepare.jobs import PreparedConfig, PreparedTour
+from bridge.daemon.replay import ReplayRun
+from bridge.daemon.router import Prepared, Router
+from bridge.daemon.stats import LoopStats, Samples, percentile
 from bridge.daemon.telemetry import TelemetryHub, joints_deg, make_record
 from bridge.servo.interface import BusReading, ServoBus
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Daemon", "LoopStats", "Notifier", "Reload", "Samples", "TickInfo", "percentile"]
+__all__ = ["MAX_WAIT_S", "Daemon", "LoopStats", "Notifier", "Samples", "TickInfo", "percentile"]
 
 
 class Notifier:
@@ -60,13 +73,6 @@ class Notifier:
 
     def status(self, text: str) -> None:
         """A one-line status."""
-
-
-@dataclass
-class Reload:
-    """Put in the inbox (SIGHUP): take the safe parameters of a re-read config."""
-
-    config: Config
 
 
 @dataclass(frozen=True, slots=True)
@@ -96,117 +102,66 @@ _TRACKBALL = {True: "connected", False: "waiting", None: "none"}
 MAX_WAIT_S = 0.05
 
 
-def percentile(values: list[float], p: float) -> float:
-    """The ``p``-th percentile (nearest rank) of ``values``; NaN when empty."""
-    if not values:
-        return math.nan
-    s = sorted(values)
-    k = max(0, min(len(s) - 1, math.ceil(p / 100.0 * len(s)) - 1))
-    return s[k]
+@dataclass(frozen=True, slots=True)
+class _Published:
+    """What the loop publishes each iteration for the other threads (one assignment: consistent)."""
+
+    t: float
+    seq: int
+    state: State
+    reading: BusReading | None
 
 
-def _ms(values: list[float], p: float | None) -> float | None:
-    """The ``p``-th percentile (``None``: the maximum) of ``values`` in ms; ``None`` (JSON null) when
-    there are none: the summary and the ``stats`` reply are JSON, which has no NaN."""
-    if not values:
-        return None
-    return (max(values) if p is None else percentile(values, p)) * 1e3
+class _Control:
+    """The loop as the command handlers see it (:class:`~bridge.daemon.commands.registry.LoopControl`)."""
 
+    def __init__(self, daemon: Daemon) -> None:
+        self._d = daemon
 
-class Samples:
-    """The newest ``capacity`` samples (floats), in a buffer allocated once at 8 bytes a sample.
+    @property
+    def now(self) -> float:
+        return self._d.clock.monotonic()
 
-    A run's memory does not grow with its samples: a ``deque(maxlen=...)`` of floats takes 32 bytes a
-    sample until it is full, 6.4 MB for 200 000 tick lateness samples, which a 500 Hz loop reaches after
-    400 s (a soak saw it as resident memory growing 17 kB/s). Indexing and iteration go oldest first.
-    """
+    @property
+    def state(self) -> State:
+        return self._d.state
 
-    __slots__ = ("_buf", "_n", "_next")
+    @property
+    def params(self) -> Params:
+        return self._d.params
 
-    def __init__(self, capacity: int) -> None:
-        if capacity < 1:
-            raise ValueError(f"capacity must be at least 1, got {capacity}")
-        self._buf = array("d", bytes(8 * capacity))  # written now: resident from the start
-        self._next = 0
-        self._n = 0
+    @property
+    def bus_ok(self) -> bool:
+        r = self._d.last_reading
+        return r is None or r.connected
 
-    def append(self, x: float) -> None:
-        buf = self._buf
-        i = self._next
-        buf[i] = x
-        i += 1
-        self._next = 0 if i == len(buf) else i
-        if self._n < len(buf):
-            self._n += 1
+    @property
+    def plan(self) -> Plan | None:
+        return self._d.plan
 
-    def __len__(self) -> int:
-        return self._n
+    def emit(self, events: tuple[Event, ...] | list[Event]) -> None:
+        self._d.router.emit(events)
 
-    def __getitem__(self, k: int) -> float:
-        n = self._n
-        if not -n <= k < n:
-            raise IndexError("sample index out of range")
-        start = self._next - n  # the oldest (negative: wrapped)
-        return self._buf[(start + (k % n)) % len(self._buf)]
+    def start_plan(self, plan: Plan) -> None:
+        self.stop_plan()
+        self._d.plan = plan
 
-    def __iter__(self) -> Iterator[float]:
-        return iter(self.values())
+    def stop_plan(self) -> bool:
+        plan = self._d.plan
+        if plan is None:
+            return False
+        self._d.plan = None
+        self._d.service.preparer.discard(plan)  # a big tour is freed away from the loop
+        return True
 
-    def values(self) -> list[float]:
-        """The samples, oldest first."""
-        buf, n, i = self._buf, self._n, self._next
-        if n < len(buf):
-            return buf[:n].tolist()
-        return buf[i:].tolist() + buf[:i].tolist()
+    def faulted_names(self) -> str:
+        d = self._d
+        return ", ".join(
+            f"{d.config.joints[k].name} (ID {d.config.joints[k].id})" for k in sorted(d.state.faulted)
+        )
 
-
-@dataclass
-class LoopStats:
-    """Counters and samples of one run (the demo's summary, telemetry, the benchmarks)."""
-
-    ticks: int = 0
-    steps: int = 0
-    writes: int = 0
-    overruns: int = 0
-    input_batches: int = 0
-    messages: int = 0
-    bad_messages: int = 0
-    refused_steering: int = 0  # remote input from a client that does not hold the lease
-    started_at: float = 0.0
-    cpu_start: float = 0.0
-    jitter: Samples = field(default_factory=lambda: Samples(200_000))
-    latency: Samples = field(default_factory=lambda: Samples(200_000))
-    worst_tracking: float = 0.0  # rad, |goal - present| over the run (after the first reading)
-    limit_violations: int = 0  # goals outside the joint limits (must stay 0)
-    read_gap_max: float = 0.0  # s, the longest time between two readings with positions
-    last_read_ok: float | None = None  # clock time of the last reading with positions
-
-    def summary(self, now: float) -> dict[str, Any]:
-        wall = max(now - self.started_at, 1e-9)
-        cpu = time.process_time() - self.cpu_start
-        jit = self.jitter.values()
-        lat = self.latency.values()
-        return {
-            "ticks": self.ticks,
-            "duration_s": wall,
-            "rate_hz": self.ticks / wall,
-            "overruns": self.overruns,
-            "jitter_p50_ms": _ms(jit, 50),
-            "jitter_p99_ms": _ms(jit, 99),
-            "jitter_max_ms": _ms(jit, None),
-            "latency_count": len(lat),
-            "latency_p50_ms": _ms(lat, 50),
-            "latency_p99_ms": _ms(lat, 99),
-            "latency_max_ms": _ms(lat, None),
-            "worst_tracking_deg": math.degrees(self.worst_tracking),
-            "cpu_share": cpu / wall,
-            "writes": self.writes,
-            "limit_violations": self.limit_violations,
-            "read_gap_max_ms": self.read_gap_max * 1e3,
-            "messages": self.messages,
-            "bad_messages": self.bad_messages,
-            "refused_steering": self.refused_steering,
-        }
+    def make_plan(self, command: Request, prepared: object) -> tuple[Plan, Reply]:
+        return self._d.make_plan(command, prepared)
 
 
 class Daemon:
@@ -219,9 +174,12 @@ class Daemon:
         driver: InputDriver,
         clock: Clock,
         *,
-        hub: TelemetryHub | None = None,
+        service: CommandService | None = None,
         notifier: Notifier | None = None,
         telemetry_hz: float | None = None,
+        observers: Sequence[Callable[[TickInfo], None]] = (),
+        tolerance: Sequence[float] = (0.0, 0.0, 0.0),
+        plan: Plan | None = None,
         process_time: Callable[[], float] = time.process_time,
     ) -> None:
         self.config = config
@@ -230,37 +188,38 @@ class Daemon:
         self.driver = driver
         self.inbox = driver.inbox
         self.clock = clock
-        self.hub = hub if hub is not None else TelemetryHub()
-        self.hub.latest_fn = lambda: self.record(self.clock.monotonic())
+        if service is None:
+            service = CommandService(
+                driver.inbox, clock, lease_ttl=config.policy.lease_ttl_s, preparer=InlinePreparer()
+            )
+        self.service = service
+        self.hub: TelemetryHub = service.hub
         self.notifier = notifier if notifier is not None else Notifier()
         self.period = 1.0 / config.motion.rate_hz
         rate = telemetry_hz if telemetry_hz is not None else config.socket.telemetry_hz
         self.telemetry_every = max(1, round(config.motion.rate_hz / rate))
         self.state: State = initial_state(self.params, clock.monotonic())
         self.command: Command | None = None
-        self.stats = LoopStats()
-        self.tick_observers: list[Callable[[TickInfo], None]] = []
-        self.op_handlers: dict[str, Callable[[Op, Request], dict[str, Any]]] = {}
-        self.target_source: Callable[[float, State], tuple[list[Event], Params | None]] | None = None
+        self.stats = LoopStats(process_time=process_time)
+        self.observers: tuple[Callable[[TickInfo], None], ...] = tuple(observers)
+        self.tolerance = tuple(tolerance)
+        self.plan: Plan | None = plan
         self.stop_reason: str | None = None
-        #: what SIGHUP does, called from the loop (``request_reload`` only raises a flag)
-        self.on_reload: Callable[[], None] | None = None
-        self._reload_requested = False
         self.last_reading: BusReading | None = None
         self.has_roll = config.has_roll
-        self._process_time = process_time
+        self.router = Router(_Control(self), self.stats, on_prepared=self._prepared)
+        self._reload_requested = False
+        self.reload_source: tuple[str, dict[str, Any]] | None = None  # (path, overrides) of SIGHUP
         self._seq = 0
-        self._last_written: tuple[float, ...] | None = None
         self._watchdog_next = 0.0
-        self._input_state = "ok"
-        self.pending: list[Event] = []  # events an op handler asks the loop to step with its request
         self._unstepped: BusReading | None = None  # the last reading, until a step has taken it
         self._since_tick: list[Event] = []
-        self.lease = Lease(ttl=config.policy.lease_ttl_s)
         self._ready = False
         self._closed = False
         self._lo = [j.min_rad for j in config.joints]
         self._hi = [j.max_rad for j in config.joints]
+        self._published = _Published(clock.monotonic(), 0, self.state, None)
+        service.attach(self)
 
     # -- control from other threads -------------------------------------------------------------------
     def request_stop(self, reason: str = "stop requested", *, wake: bool = True) -> None:
@@ -274,8 +233,8 @@ class Daemon:
             self.inbox.wake()
 
     def request_reload(self) -> None:
-        """SIGHUP: :attr:`on_reload` runs in the loop, within ``MAX_WAIT_S`` (safe from a signal handler:
-        it only raises a flag)."""
+        """SIGHUP: the config is re-read by the preparer, off the loop, and swapped in by the loop
+        (safe from a signal handler: it only raises a flag)."""
         self._reload_requested = True
 
     # -- start ----------------------------------------------------------------------------------------
@@ -283,7 +242,8 @@ class Daemon:
         """Connect the bus and run setup (raises the bus's errors); target and command = present."""
         reading = self.bus.open()
         now = self.clock.monotonic()
-        self._apply(now, [], dataclasses.replace(reading, restarted=True), tick=False)
+        self._take_reading(dataclasses.replace(reading, restarted=True))
+        self._update(now, [], tick=False, t_input=None)
         return reading
 
     # -- the loop -------------------------------------------------------------------------------------
@@ -293,10 +253,11 @@ class Daemon:
         the loop in segments (tests, scripted demos) and call :meth:`shutdown` at the end."""
         clock = self.clock
         t0 = clock.monotonic()
-        if not self.stats.started_at:
-            self.stats.started_at = t0
-            self.stats.cpu_start = self._process_time()
-            self.stats.last_read_ok = None  # read gaps count from the first tick (not from setup)
+        st = self.stats
+        if not st.started_at:
+            st.started_at = t0
+            st.cpu_start = st.process_time()
+            st.last_read_ok = None  # read gaps count from the first tick (not from setup)
         end = math.inf if duration is None else t0 + duration
         k = 1
         next_tick = t0 + self.period
@@ -316,20 +277,18 @@ class Daemon:
                     self.driver.wait(wait)
                 if self._reload_requested:
                     self._reload_requested = False
-                    if self.on_reload is not None:
-                        self.on_reload()  # puts a Reload into the inbox, taken below
-                items = self.driver.take()
-                now = clock.monotonic()
-                events, t_input = self._sort(items, now)
-                error = getattr(self.driver, "error", None)
+                    self._request_reload()
+                error = self.driver.error
                 if error is not None:
                     raise RuntimeError(f"the trackball reader failed: {error}") from error
-                tick = now >= next_tick
-                if tick:
-                    self.stats.jitter.append(now - next_tick)
+                events: list[Event] = []
+                t_input = self.router.route(self.driver.take(), events)
+                now = clock.monotonic()
+                if now >= next_tick:
+                    st.jitter.append(now - next_tick)
                     behind = math.floor((now - next_tick) / self.period)
                     if behind > 0:
-                        self.stats.overruns += behind
+                        st.overruns += behind
                     k += behind + 1
                     next_tick = t0 + k * self.period
                     self._tick(now, events, t_input)
@@ -337,7 +296,11 @@ class Daemon:
                         self.notifier.watchdog()
                         self._watchdog_next = now + wd
                 elif events:
-                    self._apply(now, events, None, tick=False, t_input=t_input)
+                    self._update(now, events, tick=False, t_input=t_input)
+                elif self.router.answering:
+                    self._publish(now)
+                if self.router.answering:
+                    self.router.answer()
         except BaseException:
             self.shutdown()
             raise
@@ -345,150 +308,19 @@ class Daemon:
             self.shutdown()
         return self.summary()
 
-    def summary(self) -> dict[str, Any]:
-        """The run's figures (:meth:`LoopStats.summary`) and the bus's counters (``bus``: reads, read
-        failures, fallbacks, reconnects, watchdog trips, ... with the bus's extra counters flat)."""
-        out = self.stats.summary(self.clock.monotonic())
-        bus = dataclasses.asdict(self.bus.stats)
-        extra = bus.pop("extra")
-        out["bus"] = {**bus, **extra}
-        return out
+    def _tick(self, now: float, events: list[Event], t_input: float | None) -> None:
+        """Read, update, write. The tick senses first: the read, then what came in while it was on the
+        half-duplex wire joins this step (so a report that arrived then is in this tick's write, not one
+        after it: input-to-wire p99 0.8-0.9 ms against 1.05 ms the other way, docs/daemon.md)."""
+        self._take_reading(self.bus.read())
+        late = self.driver.take()
+        if late:
+            t_late = self.router.route(late, events)
+            if t_input is None:
+                t_input = t_late
+        self._update(now, events, tick=True, t_input=t_input)
 
-    def _sort(self, items: list[object], now: float) -> tuple[list[Event], float | None]:
-        """Inbox items -> control events (messages parsed, requests answered); the first input time."""
-        events: list[Event] = []
-        t_input: float | None = None
-        for item in items:
-            if isinstance(item, HidBatch):
-                self.stats.input_batches += 1
-                events.extend(item.events)
-                if item.t_first is not None and t_input is None:
-                    t_input = item.t_first
-            elif isinstance(item, Request):
-                events.extend(self._request(item))
-            elif isinstance(item, Steer):
-                if self.lease.steer(item.client, now):
-                    events.extend(item.events)
-                    if item.t_first is not None and t_input is None:
-                        t_input = item.t_first
-                else:
-                    self.stats.refused_steering += 1
-            elif isinstance(item, Reload):
-                self._reload(item.config)
-            elif isinstance(item, (list, tuple)):
-                events.extend(item)
-            else:
-                events.append(cast(Event, item))  # a control event put directly (tests, op handlers)
-        return events, t_input
-
-    def _request(self, req: Request) -> list[Event]:
-        self.stats.messages += 1
-        try:
-            parsed = parse_message(req.message, self.params)
-        except MessageError as exc:
-            self.stats.bad_messages += 1
-            req.answer({"ok": False, "error": str(exc)})
-            return []
-        now = self.clock.monotonic()
-        cmd = req.message.get("cmd")
-        if cmd not in READ_ONLY and not self.lease.steer(req.client, now):
-            req.answer(
-                {"ok": False, "error": f"{cmd}: control is held by {self.lease.holder}; request the lease"}
-            )
-            return []
-        if isinstance(parsed, Op) and parsed.name == "lease":
-            action = parsed.args["action"]
-            if action == "request":
-                ok = self.lease.request(req.client, now, force=bool(parsed.args["force"]))
-                reply: dict[str, Any] = {"ok": ok, "lease": self.lease.status(now)}
-                if not ok:
-                    reply["error"] = f"lease: held by {self.lease.holder} (force to take it over)"
-            elif action == "release":
-                self.lease.release(req.client)
-                reply = {"ok": True, "lease": self.lease.status(now)}
-            else:
-                reply = {"ok": True, "lease": self.lease.status(now), "you": req.client}
-            req.answer(reply)
-            return []
-        if isinstance(parsed, Op):
-            handler = self.op_handlers.get(parsed.name)
-            try:
-                if handler is not None:
-                    reply = handler(parsed, req)
-                elif parsed.name == "state":
-                    reply = {"ok": True, "state": self.snapshot()}
-                elif parsed.name == "stats":
-                    reply = {"ok": True, "stats": self.summary()}
-                elif parsed.name == "clear_faults":
-                    if self.state.faulted:
-                        reply = {
-                            "ok": False,
-                            "error": f"clear_faults: still shut down: {self._faulted_names()}; power-cycle "
-                            "or reboot the servo first (policy.hardware_error = 'reboot' does it itself)",
-                        }
-                    else:
-                        reply = {"ok": True}
-                        self.pending.append(ClearHold())
-                else:
-                    reply = {"ok": False, "error": f"{parsed.name}: not available in this daemon"}
-            except MessageError as exc:
-                self.stats.bad_messages += 1
-                reply = {"ok": False, "error": str(exc)}
-            req.answer(reply)
-            events, self.pending = self.pending, []
-            return events
-        refusal = self._refusal(cmd, parsed)
-        if refusal is not None:
-            req.answer({"ok": False, "error": refusal})
-            return []
-        req.answer({"ok": True})
-        return parsed
-
-    def _refusal(self, cmd: object, events: list[Event]) -> str | None:
-        """Why a well-formed steering message would do nothing now (the client is told, not ``ok``)."""
-        s = self.state
-        if s.fault_hold and cmd in ("goto", "home", "preset"):
-            if s.faulted:
-                return (
-                    f"{cmd}: the gimbal holds after a servo fault ({self._faulted_names()} shut down); "
-                    "send clear_faults once the servo is back"
-                )
-            return f"{cmd}: the gimbal holds after a servo fault; send clear_faults to steer again"
-        for ev in events:
-            if isinstance(ev, Recall) and ev.name not in s.presets:
-                have = ", ".join(sorted(s.presets)) or "none yet"
-                return f"preset: field 'name': no preset '{ev.name}' (presets: {have})"
-        return None
-
-    def _faulted_names(self) -> str:
-        joints = self.config.joints
-        return ", ".join(f"{joints[k].name} (ID {joints[k].id})" for k in sorted(self.state.faulted))
-
-    def _reload(self, cfg: Config) -> None:
-        """SIGHUP: mapping, motion limits, buttons, presets and policies; never the bus or the joints."""
-        if cfg.bus != self.config.bus or cfg.joints != self.config.joints:
-            log.warning("reload: [bus] and [[joints]] changes need a restart; keeping them as they are")
-            cfg = dataclasses.replace(cfg, bus=self.config.bus, joints=self.config.joints)
-        if cfg.motion.rate_hz != self.config.motion.rate_hz:
-            log.warning(
-                "reload: motion.rate_hz changes need a restart; keeping %g Hz", self.config.motion.rate_hz
-            )
-            cfg = dataclasses.replace(
-                cfg, motion=dataclasses.replace(cfg.motion, rate_hz=self.config.motion.rate_hz)
-            )
-        new = params_from_config(cfg)
-        presets = {**new.presets, **{k: v for k, v in self.state.presets.items() if k not in new.presets}}
-        mode = self.state.mode
-        if cfg.mapping.mode != self.config.mapping.mode:
-            mode = cfg.mapping.mode  # the file changed its mapping: take it (a button switch stays otherwise)
-        self.params = new
-        self.config = cfg
-        self.state = dataclasses.replace(self.state, presets=presets, mode=mode)
-        log.info("reloaded %s", cfg.source)
-
-    def _tick(self, now: float, events: list[Event], t_input: float | None = None) -> None:
-        self._apply(now, events, tick=True, t_input=t_input)
-
+    # -- read -----------------------------------------------------------------------------------------
     def _take_reading(self, reading: BusReading) -> None:
         """Keep a reading for the next step (it is stepped before anything else there)."""
         self.last_reading = reading
@@ -511,84 +343,123 @@ class Daemon:
             reading = dataclasses.replace(reading, restarted=True)
         self._unstepped = reading
 
-    def _apply(
-        self,
-        now: float,
-        events: list[Event],
-        reading: BusReading | None = None,
-        *,
-        tick: bool,
-        t_input: float | None = None,
-    ) -> None:
-        """Step ``events`` (after the newest reading) and write the goals. A tick senses first: it reads
-        the servos, takes what came in while the read was on the wire (so a report that arrived then is
-        in this tick's write, not one after it), steps, and writes. The bus is half duplex: in the other
-        order (the goals and the read in one transaction) a report arriving during the transaction
-        waited for all of it, then for a write of its own (input-to-wire p99 1.05 ms against 0.8-0.9 ms
-        this way, docs/daemon.md)."""
+    # -- update and write -----------------------------------------------------------------------------
+    def _update(self, now: float, events: list[Event], *, tick: bool, t_input: float | None) -> None:
+        """Step ``events`` (after the newest reading and the plan's) and write the goals."""
         params = self.params
-        if reading is not None:
-            self._take_reading(reading)
-        if tick:
-            # sense first: the tick's read, then whatever came in while it was on the wire joins this step
-            self._take_reading(self.bus.read())
-            late = self.driver.take()
-            if late:
-                more, t_late = self._sort(late, now)
-                events = [*events, *more]
-                if t_input is None:
-                    t_input = t_late
         got = self._unstepped
         if got is not None:
             self._unstepped = None
             events = [Present(got.positions, got.restarted, got.faulted), *events]
-        if self.target_source is not None and tick:
-            extra, override = self.target_source(now, self.state)
-            events = [*events, *extra]
+        plan = self.plan
+        if plan is not None and tick:
+            extra, override = plan(now, self.state)
+            events.extend(extra)
             if override is not None:
                 params = override
+            if plan.done:
+                self.plan = None
+                self.service.preparer.discard(plan)
+                log.info("%s done", plan.name)
         state, cmd = step(self.state, events, now, params)
         self.state = state
         self.command = cmd
-        self.stats.steps += 1
+        st = self.stats
+        st.steps += 1
         goals = cmd.goals
         if goals is not None and (tick or cmd.target_changed or got is not None):
             for i, g in enumerate(goals):
                 if not self._lo[i] - 1e-9 <= g <= self._hi[i] + 1e-9:
-                    self.stats.limit_violations += 1
-        if tick:
-            if goals is not None and self.bus.write_goals(goals):
+                    st.limit_violations += 1
+            if self.bus.write_goals(goals):
                 if t_input is not None and cmd.target_changed:
-                    self.stats.latency.append(self.clock.monotonic() - t_input)
-                self.stats.writes += 1
-                self._last_written = goals
-                pres = self.last_reading.positions if self.last_reading is not None else None
-                if pres is not None and state.started and not state.faulted:
-                    err = max(abs(g - p) for g, p in zip(goals, pres, strict=True))
-                    self.stats.worst_tracking = max(self.stats.worst_tracking, err)
-        elif goals is not None and (cmd.target_changed or got is not None) and self.bus.write_goals(goals):
-            self.stats.writes += 1
-            self._last_written = goals
-            if t_input is not None and cmd.target_changed:
-                self.stats.latency.append(self.clock.monotonic() - t_input)
+                    st.latency.append(self.clock.monotonic() - t_input)
+                st.writes += 1
+                if tick:
+                    pres = self.last_reading.positions if self.last_reading is not None else None
+                    if pres is not None and state.started and not state.faulted:
+                        err = max(abs(g - p) for g, p in zip(goals, pres, strict=True))
+                        st.worst_tracking = max(st.worst_tracking, err)
         if not tick:
             self._since_tick.extend(events)
+            self._publish(now)
             return
-        self.stats.ticks += 1
+        st.ticks += 1
         self._seq += 1
-        info = TickInfo(now, state, cmd, self.last_reading, (*self._since_tick, *events))
+        self._publish(now)
+        if self.observers:
+            info = TickInfo(now, state, cmd, self.last_reading, (*self._since_tick, *events))
+            for obs in self.observers:
+                obs(info)
         self._since_tick.clear()
-        for obs in self.tick_observers:
-            obs(info)
         if self._seq % self.telemetry_every == 0 and self.hub.subscribers:
             self.hub.publish(self.record(now))  # nobody streams: hub.latest builds one when asked
 
-    # -- telemetry ------------------------------------------------------------------------------------
-    def status(self) -> dict[str, Any]:
-        s = self.state
-        r = self.last_reading
+    def _publish(self, now: float) -> None:
+        self._published = _Published(now, self._seq, self.state, self.last_reading)
+
+    # -- plans and reloads (the router calls these) ---------------------------------------------------
+    def make_plan(self, command: Request, prepared: object) -> tuple[Plan, Reply]:
+        """A prepared ``replay``: its tour as the target source."""
+        assert isinstance(prepared, PreparedTour), prepared
+        cfg = self.config
+        run = ReplayRun(
+            prepared.tour,
+            self.params,
+            speed=float(command.args["speed"]),
+            loops=int(command.args["loop"]),
+            approach_speed=math.radians(cfg.motion.approach_speed_deg_s),
+            arrival_timeout=cfg.motion.arrival_timeout_s,
+            tolerance=self.tolerance,
+            name=f"replay of {prepared.name}",
+        )
+        log.info("replay of %s: %d keyframes, %g s", prepared.name, prepared.keyframes, prepared.duration_s)
+        return run, {"keyframes": prepared.keyframes, "duration_s": prepared.duration_s}
+
+    def _request_reload(self) -> None:
+        if self.reload_source is None:
+            log.warning("SIGHUP: no --config file to reload")
+            return
+        path, overrides = self.reload_source
+        payload = {"path": path, "overrides": overrides, "current": self.config}
+
+        def done(ok: bool, value: object) -> None:  # the preparer's thread
+            if ok:
+                self.inbox.put(Prepared("reload", value))
+            else:
+                log.error("SIGHUP: keeping the running config: %s", value)
+
+        self.service.preparer.submit("config", payload, done)
+
+    def _prepared(self, item: Prepared) -> None:
+        if item.kind == "reload":
+            assert isinstance(item.value, PreparedConfig)
+            self.reload(item.value)
+
+    def reload(self, prepared: PreparedConfig) -> None:
+        """Take a re-read config (checked and merged off the loop): mapping, motion limits, buttons,
+        presets and policies; never the bus or the joints."""
+        for text in prepared.warnings:
+            log.warning("%s", text)
+        cfg, new = prepared.config, prepared.params
+        presets = {**new.presets, **{k: v for k, v in self.state.presets.items() if k not in new.presets}}
+        mode = self.state.mode
+        if cfg.mapping.mode != self.config.mapping.mode:
+            mode = cfg.mapping.mode  # the file changed its mapping: take it (a button switch stays otherwise)
+        old = self.params
+        self.params = new
+        self.config = cfg
+        self.state = dataclasses.replace(self.state, presets=presets, mode=mode)
+        self.service.preparer.discard(old)
+        log.info("reloaded %s", cfg.source)
+
+    # -- what other threads read (the command service) ------------------------------------------------
+    def status(self, state: State | None = None, reading: BusReading | None = None) -> dict[str, Any]:
+        s = self.state if state is None else state
+        r = self.last_reading if reading is None else reading
         bus_ok = r is None or r.connected
-        summary_rate = self.stats.ticks / max(self.clock.monotonic() - self.stats.started_at, 1e-9)
+        st = self.stats
+        rate = st.ticks / max(self.clock.monotonic() - st.started_at, 1e-9)
         return {
             "mode": s.mode,
             "hold": s.hold,
@@ -597,26 +468,27 @@ class Daemon:
             "input": "ok" if s.input_ok else "lost",
             # the daemon's own trackball: connected, waiting (not found since the start, or unplugged),
             # or none (this daemon reads no trackball: web, remote or socket input only)
-            "trackball": _TRACKBALL[getattr(self.driver, "connected", None)],
+            "trackball": _TRACKBALL[self.driver.connected],
             "bus": "ok" if bus_ok else "down",
             "dragging": s.cursor.dragging,
-            "rate_hz": summary_rate if self.stats.ticks else 0.0,
-            "overruns": self.stats.overruns,
+            "rate_hz": rate if st.ticks else 0.0,
+            "overruns": st.overruns,
             "presets": sorted(s.presets),
-            "controller": self.lease.holder_at(self.clock.monotonic()),
+            "controller": self.service.holder(),
         }
 
-    def record(self, now: float) -> dict[str, Any]:
-        s = self.state
-        r = self.last_reading
+    def record(self, now: float | None = None) -> dict[str, Any]:
+        """The newest telemetry record (from what the loop published last)."""
+        p = self._published
+        s, r = p.state, p.reading
         return make_record(
-            t=now,
-            seq=self._seq,
+            t=p.t if now is None else now,
+            seq=p.seq,
             target=s.target,
             goal=s.command,
             present=None if r is not None and r.positions is None else s.present,  # null: the read failed
             has_roll=self.has_roll,
-            status=self.status(),
+            status=self.status(s, r),
         )
 
     def snapshot(self) -> dict[str, Any]:
@@ -638,6 +510,27 @@ class Daemon:
         rec["pid"] = os.getpid()
         return rec
 
+    def state_reply(self) -> dict[str, Any]:
+        return self.snapshot()
+
+    def stats_reply(self) -> dict[str, Any]:
+        return self.summary()
+
+    def summary(self) -> dict[str, Any]:
+        """The run's figures (:meth:`LoopStats.summary`, bounded: cheap at any uptime), the command
+        service's counters, and the bus's counters (``bus``: reads, read failures, fallbacks,
+        reconnects, watchdog trips, ... with the bus's extra counters flat)."""
+        out = self.stats.summary(self.clock.monotonic())
+        c = self.service.counters()
+        out["messages"] = c["messages"]
+        out["bad_messages"] = c["bad_messages"]
+        out["refused_steering"] = c["refused_steering"]
+        out["busy"] = c["busy"]
+        bus = dataclasses.asdict(self.bus.stats)
+        extra = bus.pop("extra")
+        out["bus"] = {**bus, **extra}
+        return out
+
     # -- stop -----------------------------------------------------------------------------------------
     def shutdown(self, policy: str | None = None) -> None:
         """The shutdown policy (``policy.shutdown`` unless ``policy`` says hold or torque_off) first,
@@ -656,6 +549,7 @@ class Daemon:
         finally:
             self.bus.close()
             self.driver.stop()
+            self.service.close()
             self.hub.close()
 
     @property

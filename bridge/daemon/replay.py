@@ -1,5 +1,8 @@
 """Live replay: a tour as the loop's target source.
 
+A :class:`ReplayRun` is the plan a ``replay`` command starts (``bridge.daemon.commands``) and what
+``bridge replay`` runs; its tour was read and checked off the loop (``bridge.daemon.prepare``).
+
 Phases: ``approach`` (glide to the first keyframe at the approach speed), ``play`` (the tour at
 ``speed`` times real time, sampled each tick, within the loop's speed, acceleration and joint limits),
 again ``approach`` + ``play`` for each further loop, then ``settle`` (hold the last keyframe until the
@@ -12,24 +15,18 @@ import dataclasses
 import logging
 import math
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
 
 from bridge.control.events import Event, Goto
 from bridge.control.kinematics import project
 from bridge.control.params import Params
 from bridge.control.step import State
 from bridge.errors import InputError
-from bridge.keyframes import Keyframes, load_keyframes
+from bridge.keyframes import Keyframes
 from bridge.tour import Tour
-
-if TYPE_CHECKING:
-    from bridge.daemon.inbox import Request
-    from bridge.daemon.loop import Daemon
-    from bridge.daemon.messages import Op
 
 log = logging.getLogger(__name__)
 
-__all__ = ["ReplayRun", "check_tour", "enable_replay"]
+__all__ = ["ReplayRun", "check_tour"]
 
 
 class ReplayRun:
@@ -139,54 +136,3 @@ def check_tour(keyframes: Keyframes, params: Params) -> None:
                 f"(nearest reachable: pan {pan:.2f}, tilt {tilt:.2f} deg)"
             )
         previous = joints
-
-
-def enable_replay(daemon: Daemon, tolerance: Sequence[float]) -> None:
-    """Offer ``replay`` and ``replay_stop`` on the daemon's control paths: a tour becomes the loop's
-    target source until it ends or is stopped (the gimbal then holds where it is)."""
-    from bridge.daemon.messages import MessageError
-
-    def start(op: Op, req: Request) -> dict[str, object]:
-        path = str(op.args["file"])
-        try:
-            keyframes = load_keyframes(path)
-            check_tour(keyframes, daemon.params)
-        except InputError as exc:
-            raise MessageError(f"replay: {exc}") from None
-        cfg = daemon.config
-        run = ReplayRun(
-            Tour(keyframes, op.args["interp"]),
-            daemon.params,
-            speed=float(op.args["speed"]),
-            loops=int(op.args["loop"]),
-            approach_speed=math.radians(cfg.motion.approach_speed_deg_s),
-            arrival_timeout=cfg.motion.arrival_timeout_s,
-            tolerance=tolerance,
-            name=path,
-        )
-
-        def source(now: float, state: State) -> tuple[list[Event], Params | None]:
-            events, params = run(now, state)
-            if run.done:
-                daemon.target_source = None
-                log.info("replay of %s done (%s)", path, "arrived" if run.arrived else "arrival timed out")
-            return events, params
-
-        daemon.target_source = source
-        log.info(
-            "replay of %s: %d keyframes, %g s", path, len(keyframes), keyframes.times[-1] - keyframes.times[0]
-        )
-        return {
-            "ok": True,
-            "keyframes": len(keyframes),
-            "duration_s": keyframes.times[-1] - keyframes.times[0],
-        }
-
-    def stop(op: Op, req: Request) -> dict[str, object]:
-        was = daemon.target_source is not None
-        daemon.target_source = None
-        daemon.pending.append(Goto(*daemon.state.command))
-        return {"ok": True, "stopped": was}
-
-    daemon.op_handlers["replay"] = start
-    daemon.op_handlers["replay_stop"] = stop

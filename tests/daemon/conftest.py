@@ -86,9 +86,9 @@ def make_rig(
     else:
         source.open_later()
     bus = FakeServoBus(cfg.joints, clock, start=start, speed=servo_speed)
-    daemon = Daemon(cfg, bus, DirectInput(source, clock), clock)
-    rig = Rig(clock, backend, path, source, bus, daemon)
-    daemon.tick_observers.append(rig.ticks.append)
+    ticks: list[TickInfo] = []
+    daemon = Daemon(cfg, bus, DirectInput(source, clock), clock, observers=[ticks.append])
+    rig = Rig(clock, backend, path, source, bus, daemon, ticks)
     daemon.open()
     return rig
 

@@ -205,12 +205,15 @@ def test_the_signal_handlers_take_no_lock_and_the_loop_acts_on_them(monkeypatch:
     monkeypatch.setattr(rig.daemon.inbox, "wake", lambda: woke.append(1))
     monkeypatch.setattr(rig.daemon.inbox, "put", put.append)
     reloads: list[float] = []
-    with handle_signals(rig.daemon, lambda: reloads.append(rig.clock.monotonic())):
+    rig.daemon.reload_source = ("rig.toml", {})
+    preparer = rig.daemon.service.preparer
+    monkeypatch.setattr(preparer, "submit", lambda kind, payload, done: reloads.append(rig.clock.monotonic()))
+    with handle_signals(rig.daemon):
         os.kill(os.getpid(), signal.SIGHUP)
         os.kill(os.getpid(), signal.SIGTERM)
         assert (rig.daemon.stop_reason, woke, put, reloads) == ("SIGTERM", [], [], [])
         rig.daemon.stop_reason = None
-        rig.run(0.02)  # the loop, not the handler, calls the reload
+        rig.run(0.02)  # the loop, not the handler, has the preparer re-read the config
     assert len(reloads) == 1 and reloads[0] <= 1000.0 + 0.0051
 
 

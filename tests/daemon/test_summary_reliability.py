@@ -9,7 +9,6 @@ from typing import Any
 
 import pytest
 
-from bridge.daemon.inbox import Request
 from tests.daemon.conftest import Rig
 
 PERIOD = 1.0 / 200.0
@@ -51,12 +50,11 @@ def test_a_disconnect_is_a_gap_until_the_reconnect(rig: Rig) -> None:
 
 
 def stats_reply(rig: Rig) -> dict[str, Any]:
-    """The control socket's ``stats`` reply after 0.1 s of running (answered in the next 0.01 s)."""
+    """The control socket's ``stats`` reply after 0.1 s of running (answered by the command service at
+    once, from the loop's bounded figures: the loop is not asked)."""
     rig.run(0.1)
-    req = Request({"cmd": "stats"}, client="test")
-    rig.daemon.inbox.put(req)
-    rig.run(0.01)
-    reply = req.wait(0.0)
+    ticket = rig.daemon.service.submit({"cmd": "stats"}, "test")
+    reply = ticket.wait(0.0)
     assert reply is not None and reply["ok"] is True
     return reply
 

@@ -21,9 +21,10 @@ from bridge.config import Config, parse_config
 from bridge.control.events import Present
 from bridge.control.params import params_from_config
 from bridge.control.step import initial_state, step
+from bridge.daemon.commands.registry import REGISTRY
+from bridge.daemon.commands.schema import MAX_BALL, MessageError
 from bridge.daemon.inputs import ThreadedInput
 from bridge.daemon.loop import Daemon
-from bridge.daemon.messages import MAX_BALL, MessageError, parse_message
 from bridge.errors import InputError
 from bridge.frontends.socket.client import CtlClient
 from bridge.frontends.socket.server import ControlSocketServer
@@ -77,8 +78,8 @@ def test_config_numbers_and_nesting_python_cannot_hold(text: str, message: str) 
 
 
 def test_a_limit_no_tick_expresses_is_bad_input_before_the_port() -> None:
-    from bridge.cli._rig import make_bus
     from bridge.clock import FakeClock
+    from bridge.daemon.build import make_bus
 
     cfg = parse_config("[[joints]]\nname='pan'\nid=1\naxis='pan'\nzero_tick=3048\n" + _TILT, "rig.toml")
     with pytest.raises(InputError) as info:
@@ -140,7 +141,7 @@ def test_keyframes_python_cannot_hold(name: str, text: str, message: str) -> Non
 )
 def test_messages_python_cannot_hold_are_refused(line: str, error: str) -> None:
     with pytest.raises(MessageError) as info:
-        parse_message(json.loads(line), PARAMS)
+        REGISTRY.parse(json.loads(line), PARAMS)
     assert str(info.value).startswith(error)
 
 
@@ -148,7 +149,8 @@ def test_messages_python_cannot_hold_are_refused(line: str, error: str) -> None:
 def test_goto_quaternions_whose_squares_overflow_or_underflow(q: list[float]) -> None:
     # The norm was sqrt(sum of squares): inf for these (or 0: "zero quaternion"), so the "unit"
     # quaternion was (0, 0, 0, 0) and the projection onto the joints raised ValueError.
-    (goto,) = parse_message({"cmd": "goto", "q": q}, PARAMS)
+    _, command = REGISTRY.parse({"cmd": "goto", "q": q}, PARAMS)
+    (goto,) = command.events
     assert goto.q is not None and math.fsum(c * c for c in goto.q) == pytest.approx(1.0)
 
 
@@ -178,8 +180,8 @@ def test_a_ball_drag_at_the_bound_keeps_the_step_finite() -> None:
                 "height": 300,
             },
         ):
-            events = parse_message(msg, PARAMS)
-            assert isinstance(events, list)
+            _, command = REGISTRY.parse(msg, PARAMS)
+            events = list(command.events)
             now += 0.005
             state, cmd = step(state, events, now, PARAMS)
             assert cmd.goals is not None and all(math.isfinite(g) for g in cmd.goals), (mode, cmd)
@@ -231,7 +233,7 @@ def test_web_message_nested_too_deep_is_answered() -> None:
             assert reply["ok"] is False and reply["error"].startswith("not JSON: maximum recursion depth")
 
     with _in_process_daemon() as daemon:
-        console = WebConsole(daemon, "127.0.0.1", 0)
+        console = WebConsole(daemon.service, daemon.config, "127.0.0.1", 0)
         console.start()
         try:
             asyncio.run(scenario(console.port))
@@ -258,7 +260,7 @@ def _in_process_daemon() -> Iterator[Daemon]:
 def _socket_daemon(tmp_path: Path) -> Iterator[Path]:
     with _in_process_daemon() as daemon:
         path = tmp_path / "ctl.sock"
-        server = ControlSocketServer(path, daemon.inbox, daemon.hub, mode=0o660)
+        server = ControlSocketServer(path, daemon.service, mode=0o660)
         server.start()
         try:
             yield path

@@ -550,6 +550,7 @@ def test_trackball_unplugged_and_replugged(tmp_path: Path, sim: Sim) -> None:
     gone or after it is back until it moves again, and a new drag starts from where the gimbal is."""
     from bridge.cli.demo_scenario import SLIMBLADE_DESCRIPTOR
     from bridge.cli.run import run_daemon
+    from bridge.daemon.build import DaemonParts
     from bridge.daemon.loop import Daemon, TickInfo
     from bridge.hid import fake
 
@@ -613,9 +614,9 @@ def test_trackball_unplugged_and_replugged(tmp_path: Path, sim: Sim) -> None:
                     cond.wait(0.1)
             daemons[0].request_stop("test")
 
-    def capture(daemon: Daemon, stack: Any) -> None:
+    def capture(parts: DaemonParts) -> None:
         with cond:
-            daemons.append(daemon)
+            daemons.append(parts.daemon)
             cond.notify_all()
 
     th = threading.Thread(target=script, daemon=True)
@@ -623,7 +624,7 @@ def test_trackball_unplugged_and_replugged(tmp_path: Path, sim: Sim) -> None:
     code = run_daemon(
         cfg, hid="047d:2041", duration=30.0,
         telemetry=tmp_path / "tel.csv", summary=tmp_path / "summary.json", hid_backend=backend,
-        extensions=[capture], tick_observers=[observe],
+        on_built=capture, tick_observers=[observe],
     )  # fmt: skip
     th.join(10.0)
     assert code == 0 and "steer" in out, out

@@ -1,14 +1,17 @@
 """The gimbal's side: a running daemon served on its key expression KEY (``docs/remote.md``).
 
 - ``KEY/input`` (subscriber): operators' input messages. Each operator (client name) has an
-  :class:`~bridge.frontends.remote.tracker.OperatorTracker`; its events go to the loop as
-  :class:`~bridge.daemon.inbox.Steer` items under the client ``remote:NAME``, which the loop applies
-  only while that client holds the lease (heartbeats renew it). An operator silent for
-  ``remote.input_timeout_s`` gets ``InputLost`` (``policy.input_lost`` applies) from the watchdog thread,
-  and its lease is released.
+  :class:`~bridge.frontends.remote.tracker.OperatorTracker`; its events are streamed through the command
+  service under the client ``remote:NAME``, which passes them to the loop only while that client holds
+  the lease (heartbeats renew it). The subscriber keeps the newest :data:`INPUT_QUEUE` samples in
+  Zenoh's own ring buffer (no Python runs per sample as it arrives), and one thread takes them at most
+  :data:`INPUT_PER_S` a second (per operator :data:`OPERATOR_PER_S`): a flood is dropped in the ring, and
+  costs the loop nothing. An operator silent for ``remote.input_timeout_s`` gets ``InputLost``
+  (``policy.input_lost`` applies) from the watchdog thread, and its lease is released.
 - ``KEY/ctl`` (queryable): a control message (the control socket's, ``docs/control-socket.md``) as the
-  query's payload; the reply is the loop's reply. The message's ``client`` names the lease holder
-  (``remote:NAME``; without one, ``remote:anonymous``). Queries are reliable (a reply or a timeout).
+  query's payload; the reply is the command layer's reply (at most :data:`QUERIES_PER_S` a second).
+  The message's ``client`` names the lease holder (``remote:NAME``; without one, ``remote:anonymous``).
+  Queries are reliable (a reply or a timeout).
 - ``KEY/state`` (queryable): the daemon's state (the ``state`` reply's object).
 - ``KEY/telemetry`` (publisher): the telemetry records of the loop's hub, at most
   ``remote.telemetry_hz`` a second, best effort, the newest first (a slow link drops the older ones).
@@ -24,8 +27,9 @@ from typing import TYPE_CHECKING, Any
 
 from bridge.config import RemoteConfig
 from bridge.control.events import Event
-from bridge.daemon.inbox import Inbox, Request, Steer
-from bridge.daemon.telemetry import Subscription, TelemetryHub
+from bridge.daemon.commands.limits import TokenBucket
+from bridge.daemon.commands.service import CommandService
+from bridge.daemon.telemetry import Subscription
 from bridge.frontends.remote.protocol import (
     ProtocolError,
     ctl_key,
@@ -53,6 +57,10 @@ CLIENT_PREFIX = "remote:"
 #: Operators tracked at once; the one silent longest is forgotten to make room.
 MAX_OPERATORS = 64
 REPLY_TIMEOUT_S = 2.0
+INPUT_QUEUE = 256  # input samples Zenoh holds for the input thread (the newest: a flood drops the oldest)
+INPUT_PER_S = 2000.0  # input messages taken a second, over all operators (a real one sends up to 250)
+OPERATOR_PER_S = 500.0  # ... and per operator; beyond that they are dropped and counted
+QUERIES_PER_S = 200.0  # ctl and state queries answered a second
 _NAME_CHARS = frozenset("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789-_.:@")
 
 
@@ -76,14 +84,13 @@ def client_of(message: object) -> str:
 
 
 class GimbalService:
-    """Serves a daemon's inbox and telemetry hub on ``key`` over ``session`` until :meth:`close`."""
+    """Serves a daemon's command layer and telemetry on ``key`` over ``session`` until :meth:`close`."""
 
     def __init__(
         self,
         session: zenoh.Session,
         key: str,
-        inbox: Inbox,
-        hub: TelemetryHub,
+        service: CommandService,
         clock: Clock,
         rcfg: RemoteConfig,
         *,
@@ -91,13 +98,13 @@ class GimbalService:
     ) -> None:
         self.session = session
         self.key = key
-        self.inbox = inbox
-        self.hub = hub
+        self.service = service
         self.clock = clock
         self.rcfg = rcfg
         self.boot = boot
         self.trackers: dict[str, OperatorTracker] = {}
         self.bad_messages = 0
+        self.dropped = 0  # input beyond the rates
         self.published = 0
         self._lock = threading.Lock()
         self._wake = threading.Event()
@@ -107,7 +114,12 @@ class GimbalService:
         self._entities: list[Any] = []
         self._publisher: Any = None
         self._warned: set[str] = set()
-        self._sub: Subscription = hub.subscribe(maxlen=1)  # the newest record only: latest wins
+        self._sub: Subscription = service.subscribe(maxlen=1)  # the newest record only: latest wins
+        now = clock.monotonic()
+        self._input_rate = TokenBucket(INPUT_PER_S, INPUT_PER_S / 4, now)
+        self._operator_rates: dict[str, TokenBucket] = {}
+        self._query_rate = TokenBucket(QUERIES_PER_S, QUERIES_PER_S / 4, now)
+        self._input: Any = None
 
     # -- lifecycle --------------------------------------------------------------------------------------
     def start(self) -> None:
@@ -119,15 +131,16 @@ class GimbalService:
             priority=z.Priority.DATA,
             reliability=z.Reliability.BEST_EFFORT,
         )
+        self._input = s.declare_subscriber(input_key(self.key), z.handlers.RingChannel(INPUT_QUEUE))
         self._entities = [
             self._publisher,
-            s.declare_subscriber(input_key(self.key), self._on_input),
             s.declare_queryable(ctl_key(self.key), lambda q: self._enqueue("ctl", q)),
             s.declare_queryable(state_key(self.key), lambda q: self._enqueue("state", q)),
         ]
         for name, target in (
             ("remote-watchdog", self._watchdog),
             ("remote-telemetry", self._telemetry),
+            ("remote-input", self._take_input),
             ("remote-queries", self._serve_queries),
         ):
             th = threading.Thread(target=target, name=name, daemon=True)
@@ -141,10 +154,17 @@ class GimbalService:
         self._closing.set()
         self._wake.set()
         self._sub.close()
-        for th in self._threads[:2]:  # the watchdog and the telemetry publisher stop at once
-            th.join(timeout=1.0)  # (before the publisher goes: undeclaring it under a put is an error)
         z = import_zenoh()
-        for ent in self._entities:
+        try:  # a sample of our own wakes the input thread, which sees the closing flag and ends
+            self.session.put(input_key(self.key), b"")
+        except z.ZError as exc:
+            log.debug("remote: waking the input thread: %s", exc)
+        for th in self._threads[:3]:  # the watchdog, the telemetry publisher and the input stop at once
+            th.join(timeout=1.0)  # (before the publisher goes: undeclaring it under a put is an error)
+        entities = list(self._entities)
+        if self._input is not None and not self._threads[2].is_alive():
+            entities.append(self._input)
+        for ent in entities:
             try:
                 ent.undeclare()
             except z.ZError as exc:  # the session is closed already: nothing left to undeclare
@@ -157,7 +177,7 @@ class GimbalService:
             if item is not None:
                 self._drop(item[1])
         self._queries.put(None)
-        for th in self._threads[2:]:
+        for th in self._threads[3:]:
             th.join(timeout=1.0)
         with self._lock:
             for name, tr in sorted(self.trackers.items()):
@@ -169,8 +189,26 @@ class GimbalService:
                 )  # fmt: skip
         if self.bad_messages:
             log.info("remote: %d bad input messages refused", self.bad_messages)
+        if self.dropped:
+            log.info("remote: %d input messages beyond the rate limits dropped", self.dropped)
 
     # -- input ------------------------------------------------------------------------------------------
+    def _take_input(self) -> None:
+        """The input thread: samples from Zenoh's ring, at most :data:`INPUT_PER_S` a second."""
+        sub = self._input
+        while not self._closing.is_set():
+            try:
+                sample = sub.recv()
+            except Exception as exc:  # the subscriber went away (the session closed under it)
+                log.debug("remote: input: %s", exc)
+                return
+            if self._closing.is_set():
+                return
+            wait = self._input_rate.take(self.clock.monotonic())
+            if wait > 0:  # a flood: pause; meanwhile the ring keeps only the newest samples
+                self._closing.wait(min(wait, 0.1))
+            self._on_input(sample)
+
     def _on_input(self, sample: Any) -> None:
         try:
             msg = parse_input(decode_json(sample.payload.to_bytes()))
@@ -182,6 +220,14 @@ class GimbalService:
                 log.warning("remote: %s: bad input message: %s", sample.key_expr, text)
             return
         now = self.clock.monotonic()
+        bucket = self._operator_rates.get(msg.client)
+        if bucket is None:
+            if len(self._operator_rates) >= MAX_OPERATORS:
+                self._operator_rates.clear()
+            bucket = self._operator_rates[msg.client] = TokenBucket(OPERATOR_PER_S, OPERATOR_PER_S / 4, now)
+        if not bucket.allow(now):
+            self.dropped += 1
+            return
         with self._lock:
             tracker = self.trackers.get(msg.client)
             if tracker is None:
@@ -193,7 +239,7 @@ class GimbalService:
             events = tracker.receive(msg, now)
         if events is None:
             return
-        self.inbox.put(Steer(CLIENT_PREFIX + msg.client, events, input_time(msg, now, self.boot)))
+        self.service.steer(CLIENT_PREFIX + msg.client, events, input_time(msg, now, self.boot))
         self._wake.set()
 
     def _watchdog(self) -> None:
@@ -215,9 +261,9 @@ class GimbalService:
                 client = CLIENT_PREFIX + name
                 log.warning("remote: operator %s silent for %.3f s: input lost", name, silent)
                 if events:
-                    self.inbox.put(Steer(client, events))
+                    self.service.steer(client, events)
                 # and its lease goes (as when a web page disconnects): another operator may take over now
-                self.inbox.put(Request({"cmd": "lease", "action": "release"}, client=client))
+                self.service.release(client)
 
     # -- telemetry --------------------------------------------------------------------------------------
     def _telemetry(self) -> None:
@@ -251,6 +297,9 @@ class GimbalService:
             if item is None:
                 return
             kind, query = item
+            wait = self._query_rate.take(self.clock.monotonic())
+            if wait > 0:
+                self._closing.wait(min(wait, 1.0))
             try:
                 reply = self._answer(kind, query)
                 self._reply(query, kind, reply)
@@ -280,10 +329,7 @@ class GimbalService:
         return reply
 
     def _ask(self, message: Any, client: str) -> dict[str, Any]:
-        req = Request(message, client=client)
-        self.inbox.put(req)
-        reply = req.wait(REPLY_TIMEOUT_S)
-        return reply if reply is not None else {"ok": False, "error": "the daemon did not answer in time"}
+        return self.service.ask(message, client)
 
     def _reply(self, query: Any, kind: str, reply: dict[str, Any]) -> None:
         z = import_zenoh()

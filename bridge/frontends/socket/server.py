@@ -3,8 +3,14 @@
 Each request line is one JSON object (``docs/control-socket.md``); each gets one JSON line back,
 ``{"ok": true, ...}`` or ``{"ok": false, "error": "..."}`` naming the field, and a request's ``"id"`` is
 echoed. ``{"cmd": "watch"}`` turns the connection into a telemetry stream: one record per line until the
-client goes away. Requests go to the loop through its inbox and are answered by the loop, so a reply
-reflects the state after the request was applied.
+client goes away. An adapter on the command layer: every request goes through the
+:class:`~bridge.daemon.commands.service.CommandService` under the client's name, so a reply reflects
+the state after the request was applied, and a request that timed out was never applied.
+
+Bounds: at most :data:`MAX_CONNECTIONS` connections (more are refused in one line); each connection may
+send :data:`LINES_PER_S` lines a second (blank ones included) with a burst of :data:`BURST`, beyond
+which the server stops reading from it for a while (the kernel's buffers then push back on the sender),
+so no client, however fast, costs the loop time; lines are split in linear time.
 
 Access: the socket file has mode ``socket.mode`` (0660 by default: owner and group); a connection whose
 peer (``SO_PEERCRED``) is neither this user, root, nor a member of the socket's group is refused. Lines
@@ -27,8 +33,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from bridge.daemon.inbox import Inbox, Request
-from bridge.daemon.telemetry import TelemetryHub
+from bridge.daemon.commands.limits import TokenBucket
+from bridge.daemon.commands.service import CommandService
 from bridge.errors import DeviceError
 
 log = logging.getLogger(__name__)
@@ -36,7 +42,9 @@ log = logging.getLogger(__name__)
 __all__ = ["MAX_LINE", "ControlSocketError", "ControlSocketServer", "peer_allowed"]
 
 MAX_LINE = 64 * 1024
-REPLY_TIMEOUT_S = 2.0
+MAX_CONNECTIONS = 32
+LINES_PER_S = 200.0
+BURST = 400.0
 
 
 class ControlSocketError(DeviceError):
@@ -87,15 +95,13 @@ class ControlSocketServer:
     def __init__(
         self,
         path: Path,
-        inbox: Inbox,
-        hub: TelemetryHub,
+        service: CommandService,
         *,
         mode: int = 0o660,
         client_name: Callable[[int, int], str] | None = None,
     ) -> None:
         self.path = path
-        self.inbox = inbox
-        self.hub = hub
+        self.service = service
         self.mode = mode
         self._client_name = client_name or (lambda pid, uid: f"socket:{uid}")
         self._sock: socket.socket | None = None
@@ -125,7 +131,7 @@ class ControlSocketServer:
             finally:
                 os.umask(old)
             os.chmod(path, self.mode)
-            sock.listen(8)
+            sock.listen(64)
         except ControlSocketError:
             raise
         except OSError as exc:
@@ -192,7 +198,19 @@ class ControlSocketServer:
                 conn.close()
                 continue
             with self._lock:
-                self._conns.add(conn)
+                full = len(self._conns) >= MAX_CONNECTIONS
+                if not full:
+                    self._conns.add(conn)
+            if full:
+                self.refused += 1
+                with contextlib.suppress(OSError):
+                    conn.settimeout(0.1)
+                    conn.sendall(
+                        b'{"ok": false, "error": "%d connections are open (the most this socket serves)"}\n'
+                        % MAX_CONNECTIONS
+                    )
+                conn.close()
+                continue
             threading.Thread(
                 target=self._serve,
                 args=(conn, self._client_name(pid, uid)),
@@ -201,20 +219,32 @@ class ControlSocketServer:
             ).start()
 
     def _serve(self, conn: socket.socket, client: str) -> None:
-        buf = b""
+        buf = bytearray()
+        clock = self.service.clock
+        bucket = TokenBucket(LINES_PER_S, BURST, clock.monotonic())
         try:
             while not self._closing.is_set():
                 chunk = conn.recv(65536)
                 if not chunk:
                     return
                 buf += chunk
-                while b"\n" in buf:
-                    line, buf = buf.split(b"\n", 1)
+                start = 0
+                while True:
+                    end = buf.find(b"\n", start)
+                    if end < 0:
+                        break
+                    line = bytes(buf[start:end])
+                    start = end + 1
                     if len(line) > MAX_LINE:
                         self._send(conn, {"ok": False, "error": f"line longer than {MAX_LINE} bytes"})
                         return
+                    wait = bucket.take(clock.monotonic())
+                    # too fast: stop reading for a while (the sender is pushed back)
+                    if wait > 0 and self._closing.wait(wait):
+                        return
                     if line.strip() and not self._handle(conn, line, client):
                         return
+                del buf[:start]
                 if len(buf) > MAX_LINE:
                     self._send(conn, {"ok": False, "error": f"line longer than {MAX_LINE} bytes"})
                     return
@@ -244,18 +274,14 @@ class ControlSocketServer:
                 return True
             self._watch(conn, ident)
             return False
-        req = Request(msg, client=client)
-        self.inbox.put(req)
-        reply = req.wait(REPLY_TIMEOUT_S)
-        if reply is None:
-            reply = {"ok": False, "error": "the daemon did not answer in time"}
+        reply = self.service.ask(msg, client)
         if ident is not None:
             reply = {**reply, "id": ident}
         self._send(conn, reply)
         return True
 
     def _watch(self, conn: socket.socket, ident: object) -> None:
-        sub = self.hub.subscribe()
+        sub = self.service.subscribe()
         try:
             head: dict[str, Any] = {"ok": True, "watching": True}
             if ident is not None:

@@ -6,20 +6,23 @@ start: no directory is served), ``GET /ws`` the WebSocket. Message flow (``docs/
 - The page's first message is ``{"cmd": "hello", "token": ...}``; the server answers
   ``{"type": "hello", "ok": true, "client": "web:ADDR:N", ...}`` or refuses (wrong or missing token:
   close code 4401).
-- Every other message is a control message (``bridge.daemon.messages``), handed to the loop as a
-  :class:`~bridge.daemon.inbox.Request` under the page's client name (the lease applies as on the control
-  socket). The loop's answer comes back through ``loop.call_soon_threadsafe`` as
+- Every other message is a command of the command layer (``bridge.daemon.commands``), submitted to the
+  :class:`~bridge.daemon.commands.service.CommandService` under the page's client name (the lease applies
+  as on the control socket). The answer comes back through ``loop.call_soon_threadsafe`` as
   ``{"type": "reply", "cmd": ..., "id": ..., "ok": ...}``: for every message that carried an ``id``,
   and for every refusal. ``{"cmd": "ping"}`` is answered here, ``{"type": "pong", "t": <daemon clock>}``.
 - Telemetry: ``{"type": "telemetry", "record": {...}}`` (the hub's newest record) at most
   ``web.telemetry_hz`` times a second; a page that reads slowly gets the newest record, never a backlog.
 - A page that goes away mid-drag (closed, crashed, its network gone: heartbeat pings every
-  :data:`HEARTBEAT_S`) has lost its input: ``Steer(client, [InputLost()])`` applies the input-lost policy
-  at once, and the page's lease is released.
+  :data:`HEARTBEAT_S`) has lost its input: ``InputLost`` is streamed for it (the input-lost policy
+  applies at once), and the page's lease is released.
+- Bounds: each page may send :data:`MESSAGES_PER_S` messages a second (burst :data:`BURST`); beyond that
+  the server stops reading from it for a while. At most ``web.max_clients`` pages that said hello;
+  connections that have not said hello yet have a pool of their own (:data:`MAX_GREETING`; the oldest is
+  closed to make room), so they can never lock out a page that holds the token.
 
-The loop never waits on a browser: it only finds items in its inbox, and its answers are a
-``call_soon_threadsafe`` (a lock and a byte on a pipe). Telemetry is read from ``hub.latest``, so the
-loop does no work per page at all.
+The loop never waits on a browser: its answers are a ``call_soon_threadsafe`` (a lock and a byte on a
+pipe). Telemetry is read from ``hub.latest``, so the loop does no work per page at all.
 """
 
 from __future__ import annotations
@@ -44,12 +47,12 @@ from aiohttp import WSCloseCode, WSMsgType, web
 from bridge import __version__
 from bridge.config import MAPPING_MODES
 from bridge.control.events import InputLost, InputResumed
-from bridge.daemon.inbox import Request, Steer
-from bridge.daemon.messages import READ_ONLY
+from bridge.daemon.commands.limits import TokenBucket
 from bridge.errors import DeviceError
 
 if TYPE_CHECKING:
-    from bridge.daemon.loop import Daemon
+    from bridge.config import Config
+    from bridge.daemon.commands.service import CommandService
 
 log = logging.getLogger(__name__)
 
@@ -76,12 +79,16 @@ BAD_TOKEN_DELAY_S = 0.5
 MAX_MESSAGE = 64 * 1024
 MAX_IN_FLIGHT = 64  # messages of one page the loop has not answered yet; more are refused
 MAX_QUEUED = 512  # replies waiting for a page that does not read; more close the connection
+MESSAGES_PER_S = 200.0  # a page's messages beyond this rate (and burst) wait: the server stops reading it
+BURST = 400.0
+MAX_GREETING = 16  # connections that have not said hello yet; the oldest is closed to make room
 #: Control messages a page may not send, and why.
 REFUSED = {
     "replay": "replay reads a file on the daemon's machine; start it there (bridge ctl replay FILE)",
 }
 CLOSE_AUTH = 4401
 CLOSE_HELLO = 4400
+CLOSE_FULL = 4503
 CSP = (
     "default-src 'none'; script-src 'self'; style-src 'self'; img-src 'self' data:; connect-src 'self'; "
     "base-uri 'none'; form-action 'none'; frame-ancestors 'none'"
@@ -134,6 +141,7 @@ class _Page:
     in_flight: int = 0
     dragging: bool = False  # its last ball message was down or move
     steered: bool = False  # it sent something that takes the lease
+    bucket: TokenBucket | None = None
 
 
 @dataclass
@@ -151,7 +159,8 @@ class WebConsole:
 
     def __init__(
         self,
-        daemon: Daemon,
+        service: CommandService,
+        config: Config,
         host: str,
         port: int,
         *,
@@ -159,9 +168,9 @@ class WebConsole:
         telemetry_hz: float = 30.0,
         max_clients: int = 8,
     ) -> None:
-        self.daemon = daemon
-        self.inbox = daemon.inbox
-        self.hub = daemon.hub
+        self.service = service
+        self.config = config
+        self.hub = service.hub
         self.host = host
         self.port = port
         self.token = token or None
@@ -182,7 +191,7 @@ class WebConsole:
         self._closing = False
         self._lost_by_web = False
         self._count = 0
-        self._greeting = 0  # WebSockets open that have not said hello yet (bounded by max_clients too)
+        self._greeting: list[web.WebSocketResponse] = []  # open, not said hello yet (oldest first)
 
     # -- lifecycle (any thread) -------------------------------------------------------------------------
     @property
@@ -324,22 +333,32 @@ class WebConsole:
             self.stats.refused += 1
             log.warning("web console: refused %s: %s", request.remote, problem)
             return web.Response(status=403, text=f"refused: {problem}\n")
-        if len(self._pages) + self._greeting >= self.max_clients:  # pages yet to say hello count too
+        if len(self._pages) >= self.max_clients:
             self.stats.refused += 1
             return web.Response(
                 status=503, text=f"{self.max_clients} pages are connected (web.max_clients)\n"
             )
         ws = web.WebSocketResponse(heartbeat=HEARTBEAT_S, max_msg_size=MAX_MESSAGE, compress=False)
         await ws.prepare(request)
-        self._greeting += 1
+        if len(self._greeting) >= MAX_GREETING:  # make room: the oldest silent connection goes
+            oldest = self._greeting.pop(0)
+            self.stats.refused += 1
+            asyncio.get_running_loop().create_task(oldest.close(code=CLOSE_HELLO, message=b"no hello"))
+        self._greeting.append(ws)
         try:
             said_hello = await self._hello(ws)
         finally:
-            self._greeting -= 1
+            with contextlib.suppress(ValueError):
+                self._greeting.remove(ws)
         if not said_hello:
+            return ws
+        if len(self._pages) >= self.max_clients:  # filled up while this one said hello
+            self.stats.refused += 1
+            await ws.close(code=CLOSE_FULL, message=b"web.max_clients pages are connected")
             return ws
         self._count += 1
         page = _Page(ws, f"web:{request.remote}:{self._count}")
+        page.bucket = TokenBucket(MESSAGES_PER_S, BURST, self.service.clock.monotonic())
         self.stats.connections += 1
         log.info("web console: %s connected", page.name)
         self._queue(page, self._welcome(page))
@@ -352,6 +371,9 @@ class WebConsole:
         sender = asyncio.get_running_loop().create_task(self._sender(page))
         try:
             async for msg in ws:
+                wait = page.bucket.take(self.service.clock.monotonic())
+                if wait > 0:  # too fast: stop reading this page for a while
+                    await asyncio.sleep(wait)
                 if msg.type == WSMsgType.TEXT:
                     self._message(page, msg.data)
                 elif msg.type == WSMsgType.BINARY:
@@ -401,7 +423,7 @@ class WebConsole:
         return True
 
     def _welcome(self, page: _Page) -> dict[str, Any]:
-        idle = self.daemon.config.mapping.idle_end_s
+        idle = self.config.mapping.idle_end_s
         return {
             "type": "hello",
             "ok": True,
@@ -427,7 +449,7 @@ class WebConsole:
         cmd = msg.get("cmd") if isinstance(msg, dict) else None
         if cmd in ("ping", "hello", "watch"):
             if cmd == "ping":
-                reply: dict[str, Any] = {"type": "pong", "t": self.daemon.clock.monotonic()}
+                reply: dict[str, Any] = {"type": "pong", "t": self.service.clock.monotonic()}
             elif cmd == "hello":
                 reply = self._welcome(page)
             else:
@@ -459,9 +481,10 @@ class WebConsole:
             phase = msg.get("phase")
             if phase == "down" and self._lost_by_web:
                 self._lost_by_web = False
-                self.inbox.put(Steer(page.name, [InputResumed()]))
+                self.service.steer(page.name, [InputResumed()])
             page.dragging = phase in ("down", "move")
-        if isinstance(cmd, str) and cmd not in READ_ONLY:
+        registry = self.service.registry
+        if isinstance(cmd, str) and cmd in registry and registry.get(cmd).steers:
             page.steered = True
         page.in_flight += 1
         loop = self._loop
@@ -472,7 +495,7 @@ class WebConsole:
             with contextlib.suppress(RuntimeError):  # the console's loop is closed: nobody to tell
                 loop.call_soon_threadsafe(self._answered, page, ident, name, reply)
 
-        self.inbox.put(Request(msg, client=page.name, on_reply=on_reply))
+        self.service.submit(msg, page.name, on_reply=on_reply)
 
     def _answered(self, page: _Page, ident: Any, cmd: str | None, reply: dict[str, Any]) -> None:
         page.in_flight -= 1
@@ -537,6 +560,6 @@ class WebConsole:
             self.stats.lost_mid_drag += 1
             self._lost_by_web = True
             log.warning("web console: %s went away mid-drag: the input-lost policy applies", page.name)
-            self.inbox.put(Steer(page.name, [InputLost()]))
+            self.service.steer(page.name, [InputLost()])
         if page.steered:
-            self.inbox.put(Request({"cmd": "lease", "action": "release"}, client=page.name))
+            self.service.release(page.name)

@@ -42,7 +42,7 @@ FSIM = str(Path(sys.executable).with_name("firmware-sim"))
 BRIDGE = [sys.executable, "-m", "bridge"]
 TICK_DEG = 360.0 / 4096.0
 SLIMBLADE = (
-    Path(__file__).resolve().parents[1] / "data" / "hid-descriptors" / "kensington_slimblade_047d_2041.txt"
+    Path(__file__).resolve().parents[2] / "data" / "hid-descriptors" / "kensington_slimblade_047d_2041.txt"
 )
 RELAY = Path(__file__).resolve().with_name("relay.py")
 START_DELAY_MS = 2000  # the trackball's first report after the program under umockdev starts

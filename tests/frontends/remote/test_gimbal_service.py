@@ -52,8 +52,7 @@ def served() -> Iterator[Served]:
     daemon = Daemon(cfg, FakeServoBus(cfg.joints, clock), ThreadedInput(None), clock, telemetry_hz=100.0)
     daemon.open()
     services = [
-        GimbalService(gimbal, key, daemon.inbox, daemon.hub, clock, rcfg, boot="b")
-        for key in ("site/a", "site/b")
+        GimbalService(gimbal, key, daemon.service, clock, rcfg, boot="b") for key in ("site/a", "site/b")
     ]
     for s in services:
         s.start()

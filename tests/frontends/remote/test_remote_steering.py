@@ -13,13 +13,15 @@ import dataclasses
 import json
 import math
 from collections.abc import Callable
+from typing import Any
 
 import pytest
 
 from bridge.clock import FakeClock
 from bridge.config import Config
 from bridge.control.events import Event, Motion
-from bridge.daemon.inbox import Inbox, Steer
+from bridge.daemon.commands.service import CommandService
+from bridge.daemon.inbox import Inbox
 from bridge.daemon.inputs import DirectInput, HidBatch
 from bridge.daemon.loop import Daemon
 from bridge.frontends.remote.protocol import InputEncoder, InputMessage, parse_input
@@ -79,12 +81,15 @@ class RecordingInput(DirectInput):
 
 
 class ScheduledInput:
-    """The remote rig's input: items put in the inbox at given fake times (the subscriber's thread)."""
+    """The remote rig's input: what the Zenoh subscriber's thread does, at given fake times (each item a
+    call: streaming a tracker's events through the command service, which applies the lease)."""
 
-    def __init__(self, clock: FakeClock, items: list[tuple[float, object]]) -> None:
+    def __init__(self, clock: FakeClock, items: list[tuple[float, Callable[[], object]]]) -> None:
         self.clock = clock
         self.inbox = Inbox()
         self.items = sorted(items, key=lambda it: it[0])
+        self.connected = None
+        self.error = None
 
     def start(self) -> None:
         """Nothing to start."""
@@ -96,7 +101,7 @@ class ScheduledInput:
         if self.items and self.items[0][0] <= end:
             self.clock.advance_to(self.items[0][0])
             while self.items and self.items[0][0] <= self.clock.monotonic():
-                self.inbox.put(self.items.pop(0)[1])
+                self.items.pop(0)[1]()
         else:
             self.clock.advance_to(end)
 
@@ -155,25 +160,32 @@ def remote_run(
     duration: float,
     network: Network = perfect,
     *,
-    extra: list[tuple[float, object]] | None = None,
+    extra: list[tuple[float, Callable[[CommandService], object]]] | None = None,
     timeout: float = 0.5,
 ) -> tuple[Daemon, OperatorTracker]:
     clock = FakeClock(T0)
     tracker = OperatorTracker(timeout)
-    items: list[tuple[float, object]] = []
+    driver = ScheduledInput(clock, [])
+    daemon = Daemon(cfg, FakeServoBus(cfg.joints, clock), driver, clock)
+    service = daemon.service
+
+    def steer(events: list[Any], t_first: float | None = None) -> Callable[[], object]:
+        return lambda: service.steer("remote:alice", events, t_first)
+
+    items: list[tuple[float, Callable[[], object]]] = []
     for t, m in sorted(network(msgs), key=lambda x: x[0]):
         d = tracker.deadline()  # the watchdog's view between two arrivals
         if d is not None and d <= t:
-            items.append((d, Steer("remote:alice", tracker.check(d))))
+            items.append((d, steer(tracker.check(d))))
         events = tracker.receive(m, t)
         if events is not None:
-            items.append((t, Steer("remote:alice", events, input_time(m, t, "same-boot"))))
+            items.append((t, steer(events, input_time(m, t, "same-boot"))))
     d = tracker.deadline()
     if d is not None:
-        items.append((d, Steer("remote:alice", tracker.check(d))))
-    items.extend(extra or [])
-    driver = ScheduledInput(clock, items)
-    daemon = Daemon(cfg, FakeServoBus(cfg.joints, clock), driver, clock)
+        items.append((d, steer(tracker.check(d))))
+    for t, call in extra or []:
+        items.append((t, lambda call=call: call(service)))  # type: ignore[misc]
+    driver.items = sorted(items, key=lambda it: it[0])
     daemon.open()
     daemon.run(duration, shutdown=False)
     return daemon, tracker
@@ -283,13 +295,16 @@ def test_silence_applies_the_input_lost_policy_within_the_timeout(
 
 
 def test_input_from_a_client_without_the_lease_is_refused(local: tuple[Daemon, list[InputMessage]]) -> None:
-    from bridge.daemon.inbox import Request
-
     _, msgs = local
-    grab = Request({"cmd": "lease", "action": "request", "force": True}, client="remote:boss")
+    replies: list[dict[str, Any]] = []
+
+    def grab(service: CommandService) -> None:
+        msg = {"cmd": "lease", "action": "request", "force": True}
+        replies.append(service.ask(msg, "remote:boss"))
+
     rd, _ = remote_run(Config(), msgs, DURATION, extra=[(T0 + 0.7, grab)])
-    assert grab.reply is not None and grab.reply["ok"] and grab.reply["lease"]["holder"] == "remote:boss"
-    assert rd.stats.refused_steering > 0
+    assert replies and replies[0]["ok"] and replies[0]["lease"]["holder"] == "remote:boss"
+    assert rd.service.counters()["refused_steering"] > 0
     # the first drag's first 20 reports (before the takeover at 0.7 s) steered, the rest did not
     half, _ = remote_run(Config(), [m for m in msgs if m.t < T0 + 0.7], DURATION, timeout=100.0)
     assert rd.state.target == half.state.target

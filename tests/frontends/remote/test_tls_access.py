@@ -25,7 +25,7 @@ from bridge.frontends.remote.protocol import InputEncoder, input_key
 from bridge.frontends.remote.session import close_session, open_session, session_config
 from bridge.servo.fake import FakeServoBus
 
-CONFIGS = Path(__file__).resolve().parents[2] / "configs" / "zenoh"
+CONFIGS = Path(__file__).resolve().parents[3] / "configs" / "zenoh"
 KEY = "site/mast1"
 
 
@@ -71,7 +71,7 @@ def rig(tmp_path: Path) -> Iterator[tuple[Path, int]]:
     cfg = Config()
     daemon = Daemon(cfg, FakeServoBus(cfg.joints, clock), ThreadedInput(None), clock, telemetry_hz=100.0)
     daemon.open()
-    service = GimbalService(gimbal, KEY, daemon.inbox, daemon.hub, clock, RemoteConfig(telemetry_hz=100.0))
+    service = GimbalService(gimbal, KEY, daemon.service, clock, RemoteConfig(telemetry_hz=100.0))
     service.start()
     th = threading.Thread(target=daemon.run, kwargs={"duration": 30.0}, daemon=True)
     th.start()

@@ -10,61 +10,36 @@ import socket
 import stat
 import subprocess
 import sys
-import threading
 from collections.abc import Iterator
-from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
 
 from bridge.cli import main as bridge_main
-from bridge.clock import SystemClock
-from bridge.config import Config
-from bridge.daemon.inputs import ThreadedInput
-from bridge.daemon.loop import Daemon
 from bridge.frontends.socket.client import CtlClient
 from bridge.frontends.socket.server import ControlSocketError, ControlSocketServer, peer_allowed
-from bridge.servo.fake import FakeServoBus
+from tests.live_daemon import Live, live_daemon
 
 
-@dataclass
-class Live:
-    daemon: Daemon
-    bus: FakeServoBus
-    path: Path
-
+class SocketLive(Live):
     def ctl(self) -> CtlClient:
+        assert self.path is not None
         return CtlClient(self.path)
 
 
 @pytest.fixture
-def live(tmp_path: Path) -> Iterator[Live]:
-    cfg = Config()
-    clock = SystemClock()
-    bus = FakeServoBus(cfg.joints, clock, start=(0.1, 0.05))
-    driver = ThreadedInput(None)
-    daemon = Daemon(cfg, bus, driver, clock)
-    daemon.open()
-    path = tmp_path / "ctl.sock"
-    server = ControlSocketServer(path, driver.inbox, daemon.hub, mode=0o660)
-    server.start()
-    th = threading.Thread(target=daemon.run, daemon=True)
-    th.start()
-    try:
-        yield Live(daemon, bus, path)
-    finally:
-        daemon.request_stop("test")
-        th.join(5.0)
-        server.close()
+def live(tmp_path: Path) -> Iterator[SocketLive]:
+    with live_daemon(socket=tmp_path / "ctl.sock") as it:
+        yield SocketLive(it.parts, it.bus, it.path)
 
 
-def test_socket_file_mode_and_cleanup(live: Live) -> None:
+def test_socket_file_mode_and_cleanup(live: SocketLive) -> None:
     st = live.path.stat()
     assert stat.S_ISSOCK(st.st_mode)
     assert stat.S_IMODE(st.st_mode) == 0o660
 
 
-def test_state_and_goto_move_the_servos(live: Live) -> None:
+def test_state_and_goto_move_the_servos(live: SocketLive) -> None:
     with live.ctl() as c:
         state = c.request({"cmd": "state", "id": 7})
         assert state["ok"] and state["id"] == 7
@@ -104,7 +79,9 @@ def test_state_and_goto_move_the_servos(live: Live) -> None:
         ([1, 2], "a message must be a JSON object"),
     ],
 )
-def test_malformed_messages_name_the_field_and_move_nothing(live: Live, message: object, error: str) -> None:
+def test_malformed_messages_name_the_field_and_move_nothing(
+    live: SocketLive, message: object, error: str
+) -> None:
     writes = len(live.bus.writes)
     before = list(live.bus.goals)
     with live.ctl() as c:
@@ -116,7 +93,7 @@ def test_malformed_messages_name_the_field_and_move_nothing(live: Live, message:
     assert len(live.bus.writes) >= writes  # the loop keeps ticking, holding the same goals
 
 
-def test_not_json_and_overlong_lines(live: Live) -> None:
+def test_not_json_and_overlong_lines(live: SocketLive) -> None:
     with live.ctl() as c:
         c._sock.sendall(b"{nope\n")
         assert c._line()["error"].startswith("not a JSON line")
@@ -125,17 +102,10 @@ def test_not_json_and_overlong_lines(live: Live) -> None:
         assert "longer than 65536 bytes" in c._line()["error"]
 
 
-def test_lease_one_controller_at_a_time(live: Live) -> None:
+def test_lease_one_controller_at_a_time(live: SocketLive) -> None:
     # socket clients are named by their peer credentials; other paths name theirs (web:..., remote:...)
-    inbox = live.daemon.inbox
-    from bridge.daemon.inbox import Request
-
     def send(client: str, msg: dict[str, object]) -> dict[str, object]:
-        req = Request(msg, client=client)
-        inbox.put(req)
-        reply = req.wait(2.0)
-        assert reply is not None
-        return reply
+        return live.service.ask(msg, client)
 
     assert send("web:1", {"cmd": "goto", "pan_deg": 5})["ok"]
     refused = send("remote:op2", {"cmd": "goto", "pan_deg": 6})
@@ -149,24 +119,22 @@ def test_lease_one_controller_at_a_time(live: Live) -> None:
     assert send("web:1", {"cmd": "goto", "pan_deg": 7})["ok"]
 
 
-def test_a_live_socket_is_not_taken_over_and_a_stale_one_is(live: Live, tmp_path: Path) -> None:
-    from bridge.daemon.inbox import Inbox
-    from bridge.daemon.telemetry import TelemetryHub
-
+def test_a_live_socket_is_not_taken_over_and_a_stale_one_is(live: SocketLive, tmp_path: Path) -> None:
+    assert live.path is not None
     with pytest.raises(ControlSocketError, match="another daemon is serving this socket"):
-        ControlSocketServer(live.path, Inbox(), TelemetryHub()).start()
+        ControlSocketServer(live.path, live.service).start()
     stale = tmp_path / "stale.sock"
     s = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
     s.bind(str(stale))
     s.close()  # bound, nobody listening: what a killed daemon leaves behind
-    server = ControlSocketServer(stale, Inbox(), TelemetryHub())
+    server = ControlSocketServer(stale, live.service)
     server.start()
     server.close()
     assert not stale.exists()
     plain = tmp_path / "plain"
     plain.write_text("x")
     with pytest.raises(ControlSocketError, match="exists and is not a socket"):
-        ControlSocketServer(plain, Inbox(), TelemetryHub()).start()
+        ControlSocketServer(plain, live.service).start()
 
 
 def test_peer_rules() -> None:
@@ -177,7 +145,7 @@ def test_peer_rules() -> None:
     assert not peer_allowed(os.getpid(), 4242, 1000, 999, own_uid=me)
 
 
-def test_bridge_ctl_commands(live: Live, capsys: pytest.CaptureFixture[str]) -> None:
+def test_bridge_ctl_commands(live: SocketLive, capsys: pytest.CaptureFixture[str]) -> None:
     sock = str(live.path)
     assert bridge_main(["ctl", "--socket", sock, "goto", "--pan", "12", "--tilt", "3"]) == 0
     assert json.loads(capsys.readouterr().out) == {"ok": True}
@@ -214,7 +182,7 @@ def test_an_unknown_preset_is_refused_and_moves_nothing(
     )
 
 
-def test_bridge_ctl_commands_in_a_row_from_separate_processes(live: Live) -> None:
+def test_bridge_ctl_commands_in_a_row_from_separate_processes(live: SocketLive) -> None:
     # each `bridge ctl` is its own process: one user's clients are one lease holder (socket:UID), so a
     # goto right after another (well inside the lease's 5 s) is not refused
     for pan in ("20", "40", "-10"):
@@ -241,11 +209,7 @@ def test_bridge_ctl_without_a_daemon(tmp_path: Path, capsys: pytest.CaptureFixtu
     )
 
 
-def test_replay_over_the_socket_plays_and_stops(live: Live, tmp_path: Path) -> None:
-    from bridge.cli._rig import tick_tolerance
-    from bridge.daemon.replay import enable_replay
-
-    enable_replay(live.daemon, tick_tolerance(live.daemon.config))
+def test_replay_over_the_socket_plays_and_stops(live: SocketLive, tmp_path: Path) -> None:
     tour = tmp_path / "t.csv"
     tour.write_text("t,pan_deg,tilt_deg\n0,5,0\n0.3,12,4\n")
     with live.ctl() as c:
@@ -253,7 +217,7 @@ def test_replay_over_the_socket_plays_and_stops(live: Live, tmp_path: Path) -> N
         assert started == {"ok": True, "keyframes": 2, "duration_s": 0.3}
         for rec in c.watch():
             arrived = rec["present"]["pan_deg"] == pytest.approx(12.0, abs=0.1)
-            if arrived and live.daemon.target_source is None:
+            if arrived and live.daemon.plan is None:
                 break
     assert live.bus.goals == pytest.approx([math.radians(12.0), math.radians(4.0)])
     bad = tmp_path / "bad.csv"

@@ -52,7 +52,7 @@ def daemon() -> Iterator[Daemon]:
 
 @contextlib.contextmanager
 def serving(daemon: Daemon, host: str = "127.0.0.1", **kw: Any) -> Iterator[WebConsole]:
-    console = WebConsole(daemon, host, 0, **kw)
+    console = WebConsole(daemon.service, daemon.config, host, 0, **kw)
     console.start()
     try:
         yield console
@@ -226,10 +226,6 @@ def test_a_page_that_answers_pings_but_never_says_hello_is_closed(
     async def scenario(port: int) -> None:
         url = f"http://127.0.0.1:{port}/ws"
         async with aiohttp.ClientSession() as s, s.ws_connect(url) as a, s.ws_connect(url) as b:
-            # two silent pages fill max_clients = 2 before either said hello
-            with pytest.raises(aiohttp.WSServerHandshakeError) as full:
-                await s.ws_connect(url)
-            assert full.value.status == 503
             t0 = time.monotonic()
             # the clients answer the server's pings meanwhile
             got = await asyncio.gather(a.receive(timeout=5.0), b.receive(timeout=5.0))
@@ -239,6 +235,35 @@ def test_a_page_that_answers_pings_but_never_says_hello_is_closed(
 
     with serving(daemon, max_clients=2) as console:
         asyncio.run(scenario(console.port))
+
+
+def test_silent_connections_cannot_lock_out_a_page_with_the_token(
+    daemon: Daemon, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # connections that have not said hello have a pool of their own: they never count against
+    # web.max_clients, and when the pool is full the oldest silent one makes room
+    import bridge.frontends.web.server as server
+
+    monkeypatch.setattr(server, "MAX_GREETING", 3)
+
+    async def scenario(port: int) -> None:
+        url = f"http://127.0.0.1:{port}/ws"
+        headers = {"Origin": f"http://127.0.0.1:{port}"}
+        async with aiohttp.ClientSession() as s:
+            silent = [await s.ws_connect(url, headers=headers) for _ in range(8)]  # more than max_clients
+            ws = await s.ws_connect(url, headers=headers)  # the operator, with the token
+            await ws.send_json({"cmd": "hello", "token": TOKEN})
+            hello = await ws.receive_json(timeout=5.0)
+            assert hello["ok"] is True and hello["type"] == "hello"
+            closed = [m for m in [await w.receive(timeout=5.0) for w in silent[:6]]]
+            assert [(m.type, m.data) for m in closed] == [(aiohttp.WSMsgType.CLOSE, 4400)] * 6
+            for w in silent:
+                await w.close()
+            await ws.close()
+
+    with serving(daemon, host="127.0.0.1", token=TOKEN, max_clients=2) as console:
+        asyncio.run(scenario(console.port))
+        assert console.stats.refused == 6
 
 
 def test_the_first_message_must_be_hello(daemon: Daemon) -> None:
@@ -307,7 +332,7 @@ def test_a_page_gone_mid_drag_loses_its_input_and_gives_back_its_lease(daemon: D
             while daemon.state.target == (0.0, 0.0, 0.0):
                 await asyncio.sleep(0.01)
         # closed with the pointer still down
-        wait_for(lambda: not daemon.state.input_ok and daemon.lease.holder is None)
+        wait_for(lambda: not daemon.state.input_ok and daemon.service.lease.holder is None)
         assert not daemon.state.cursor.dragging
         held = daemon.state.target  # hold: the target became the command when the page went away ...
         assert abs(held[0]) < 0.1  # ... not the -21.6 deg the drag had asked for
@@ -322,7 +347,7 @@ def test_a_page_gone_mid_drag_loses_its_input_and_gives_back_its_lease(daemon: D
         # a page that goes away between drags loses nothing, and gives the lease back too
         async with page(console) as p:
             assert (await p.request({"cmd": "goto", "pan_deg": 10.0}))["ok"]
-        wait_for(lambda: daemon.lease.holder is None)
+        wait_for(lambda: daemon.service.lease.holder is None)
         assert daemon.state.input_ok and console.stats.lost_mid_drag == 1
 
     with serving(daemon) as console:
@@ -347,7 +372,7 @@ def test_a_busy_port_is_one_line(daemon: Daemon) -> None:
         taken.bind(("127.0.0.1", 0))
         taken.listen()
         port = taken.getsockname()[1]
-        console = WebConsole(daemon, "127.0.0.1", port)
+        console = WebConsole(daemon.service, daemon.config, "127.0.0.1", port)
         with pytest.raises(
             WebConsoleError, match=rf"cannot listen on 127.0.0.1:{port}: Address already in use"
         ):
@@ -358,9 +383,12 @@ def test_urls() -> None:
     cfg = Config()
     clock = SystemClock()
     d = Daemon(cfg, FakeServoBus(cfg.joints, clock), ThreadedInput(None), clock)
-    assert WebConsole(d, "127.0.0.1", 8080).url == "http://127.0.0.1:8080/"
-    assert WebConsole(d, "::1", 8080, token=TOKEN).url == f"http://[::1]:8080/#token={TOKEN}"
-    assert WebConsole(d, "0.0.0.0", 80, token=TOKEN).url == f"http://{socket.gethostname()}:80/#token={TOKEN}"
+    assert WebConsole(d.service, cfg, "127.0.0.1", 8080).url == "http://127.0.0.1:8080/"
+    assert WebConsole(d.service, cfg, "::1", 8080, token=TOKEN).url == f"http://[::1]:8080/#token={TOKEN}"
+    assert (
+        WebConsole(d.service, cfg, "0.0.0.0", 80, token=TOKEN).url
+        == f"http://{socket.gethostname()}:80/#token={TOKEN}"
+    )
 
 
 def test_bad_web_options_move_nothing(capsys: pytest.CaptureFixture[str]) -> None:
