@@ -833,10 +833,37 @@ def _check_whole(cfg: Config, source: str) -> None:
     for name in cfg.presets:
         if not name or not all(c.isalnum() or c in "-_" for c in name):
             raise InputError(f"{source}: presets.{name}: preset names are letters, digits, - and _")
+    _check_poses(cfg, source)
     for name in ("listen", "connect"):
         problem = _check_endpoints(getattr(cfg.remote, name))
         if problem:
             raise InputError(f"{source}: remote.{name}{problem}")
+
+
+def _check_poses(cfg: Config, source: str) -> None:
+    """The home pose and every preset lie within the joint limits: a pose outside them is refused,
+    naming the key, as a goto to it is (it would be clamped to somewhere else without a word)."""
+    poses: list[tuple[str, str, float]] = [
+        ("motion.home_pan_deg", "pan", cfg.motion.home_pan_deg),
+        ("motion.home_tilt_deg", "tilt", cfg.motion.home_tilt_deg),
+    ]
+    for name, p in cfg.presets.items():
+        poses += [
+            (f"presets.{name}.pan_deg", "pan", p.pan_deg),
+            (f"presets.{name}.tilt_deg", "tilt", p.tilt_deg),
+        ]
+        poses.append((f"presets.{name}.roll_deg", "roll", p.roll_deg))
+    for key, axis, deg in poses:
+        joint = cfg.joint(axis)
+        if joint is None:
+            if axis == "roll" and deg != 0.0:
+                raise InputError(f"{source}: {key}: {deg:g}: this rig has no roll joint")
+            continue
+        if not joint.min_deg <= deg <= joint.max_deg:
+            raise InputError(
+                f"{source}: {key}: {deg:g} is outside the joint limits "
+                f"[{joint.min_deg:g}, {joint.max_deg:g}] of {joint.name}"
+            )
 
 
 # --- writing --------------------------------------------------------------------------------------------

@@ -4,8 +4,8 @@ web page) sends them, and what the control step then does with the accepted ones
 Target: each line decoded as :mod:`bridge.frontends.socket.server` decodes it (``json.loads`` of the
 bytes; a ``ValueError``, ``UnicodeDecodeError`` or ``RecursionError`` is answered ``not a JSON line``),
 then the command registry's schemas (``bridge.daemon.commands.registry.REGISTRY``) against the default
-rig's parameters (or a rig with a roll joint), then the events of every accepted message through :func:`bridge.control.step.step` on a
-started state, tick after tick, as the daemon's loop runs them.
+rig's parameters (or a rig with a roll joint), then the events of every accepted message through
+:func:`bridge.control.step.step` on a started state, tick after tick, as the daemon's loop runs them.
 
 Input: byte 0 selects the rig and the form of the rest: up to 16 lines as they are (a session on one
 connection: a ``ball`` down then moves, a mapping switch, a goto...), or an edit script for
