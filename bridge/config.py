@@ -54,8 +54,16 @@ __all__ = [
 #: The largest config file read (a config is a few kB; anything this big is not one).
 MAX_CONFIG_BYTES = 1 << 20
 
-#: Servo models the bus knows (control table, ticks per turn, protocol).
-MODELS = ("XL430-W250", "XM430-W350", "XC330-M288", "AX-12A")
+#: Servo models the bus knows (control table, ticks per turn), with the protocol each speaks.
+MODEL_PROTOCOLS: dict[str, int] = {
+    "XL430-W250": 2,
+    "XM430-W350": 2,
+    "XC330-M288": 2,
+    "XL330-M288": 2,
+    "XL330-M077": 2,
+    "AX-12A": 1,
+}
+MODELS = tuple(MODEL_PROTOCOLS)
 
 Axis = Literal["pan", "tilt", "roll"]
 Mode = Literal["arcball", "trackball", "rate", "euler"]
@@ -793,9 +801,9 @@ def _check_whole(cfg: Config, source: str) -> None:
                 f"{where}.max_deg: limits span {j.max_deg - j.min_deg:g} deg, more than the one turn of "
                 'position mode; use mode = "extended_position"'
             )
-        if (cfg.bus.protocol == 1) != (j.model == "AX-12A"):
+        if MODEL_PROTOCOLS[j.model] != cfg.bus.protocol:
             raise InputError(
-                f"{where}.model: {j.model} speaks Protocol {1 if j.model == 'AX-12A' else 2.0:g} but "
+                f"{where}.model: {j.model} speaks Protocol {MODEL_PROTOCOLS[j.model]} but "
                 f"bus.protocol is {cfg.bus.protocol}"
             )
         if j.model == "AX-12A" and j.mode != "position":

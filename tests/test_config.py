@@ -93,7 +93,7 @@ BAD = [
         "[[joints]]\nid=1\naxis='pan'\nname='a'\nmodel='XL430'\n",
         (
             "bad.toml: joints[0].model: unknown model 'XL430' (did you mean 'XL430-W250'?) (one of "
-            "XL430-W250, XM430-W350, XC330-M288, AX-12A)"
+            "XL430-W250, XM430-W350, XC330-M288, XL330-M288, XL330-M077, AX-12A)"
         ),
     ),
     (

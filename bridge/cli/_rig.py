@@ -96,19 +96,13 @@ def load_rig_config(args: argparse.Namespace) -> Config:
 def check_baud(cfg: Config, *, from_option: bool) -> None:
     """The bus's baud must be one the servos can run at (a wrong one would only ever get no reply);
     the error names ``--baud`` or the file and ``bus.baud``."""
-    from bridge.servo.control_table import X_BAUD_RATES, baud_supported
+    from bridge.servo.protocols import protocol_of
 
-    baud, protocol = cfg.bus.baud, cfg.bus.protocol
-    if baud_supported(baud, protocol):
+    baud, proto = cfg.bus.baud, protocol_of(cfg.bus.protocol)
+    if proto.baud_supported(baud):
         return
     where = "--baud" if from_option else f"{cfg.source}: bus.baud"
-    if protocol == 2:
-        rates = ", ".join(str(b) for b in sorted(X_BAUD_RATES.values()))
-        raise InputError(f"{where}: {baud} is not a baud rate of Protocol 2.0 servos ({rates})")
-    raise InputError(
-        f"{where}: {baud} is not a baud rate of Protocol 1.0 servos (2000000 / (n + 1) within 3 %: "
-        "1000000, 500000, 400000, 250000, 200000, 115200, 57600, 19200, 9600, ...)"
-    )
+    raise InputError(f"{where}: {baud} is not a baud rate of {proto.name} servos ({proto.baud_rates_text()})")
 
 
 def check_input_device(cfg: Config) -> None:

@@ -58,9 +58,10 @@ def _run(args: argparse.Namespace) -> int:
 
     from bridge.servo.interface import ServoBusError
     from bridge.servo.port import BusPort
-    from bridge.servo.scan import P1_BAUDS, P2_BAUDS, scan
+    from bridge.servo.protocols import protocol_of
+    from bridge.servo.scan import scan
 
-    bauds = (P2_BAUDS if protocol == 2 else P1_BAUDS) if args.all_bauds else (cfg.bus.baud,)
+    bauds = protocol_of(protocol).scan_bauds if args.all_bauds else (cfg.bus.baud,)
     port = BusPort(cfg.bus.port, bauds[0], usb_latency_s=cfg.bus.usb_latency_ms / 1000.0)
     start = time.monotonic()
     try:

@@ -97,8 +97,10 @@ def _run(args: argparse.Namespace) -> int:
     if args.id is None:
         args.servo_parser.error("the following arguments are required: --id")
     cfg = load_rig_config(args)
+    from bridge.servo.protocols import protocol_of
+
     protocol = cfg.bus.protocol
-    max_id = 252 if protocol == 2 else 253
+    max_id = protocol_of(protocol).max_id
     if not 0 <= args.id <= max_id:
         raise InputError(f"--id: {args.id} is not a servo ID (0-{max_id})")
 
@@ -132,11 +134,13 @@ def _act(args: argparse.Namespace, cfg: Config, link: DxlLink) -> int:
     sid = args.id
     number = link.ping(sid)
     if number is None:
-        other = 1 if link.protocol == 2 else 2
+        from bridge.servo.protocols import other_protocol
+
+        other = other_protocol(link.proto)
         raise DeviceError(
             f"no reply from ID {sid} at {_where(cfg, link)}, Protocol {link.protocol}.0 "
             f"(`bridge scan --all-bauds --protocol {link.protocol}` finds it at another baud; "
-            f"an {'AX' if other == 1 else 'X'}-series servo needs --protocol {other})"
+            f"an {other.family}-series servo needs --protocol {other.number})"
         )
     if args.action == "reboot":
         return _reboot(link, sid)
@@ -284,8 +288,8 @@ def _wait_for(link: DxlLink, sid: int) -> float | None:
 
 def _reboot(link: DxlLink, sid: int) -> int:
 
-    if link.protocol == 1:
-        raise InputError("reboot: Protocol 1.0 has no Reboot instruction (power-cycle the servo)")
+    if not link.proto.has_reboot:
+        raise InputError(f"reboot: {link.proto.name} has no Reboot instruction (power-cycle the servo)")
     link.reboot(sid)
     took = _wait_for(link, sid)
     if took is None:
@@ -299,14 +303,15 @@ def _factory_reset(args: argparse.Namespace, cfg: Config, link: DxlLink, table: 
     option = _KEEP[args.keep]
     _torque_off_for_eeprom(args, link, table, "a factory reset")
     link.factory_reset(sid, option)
-    if link.protocol == 1:  # the AX-12A's reset has no options: ID 1 at 1 Mbit/s
-        new_id, new_baud, kept = 1, 1_000_000, "nothing kept: ID 1, 1000000 bit/s"
+    factory_baud = link.proto.factory_baud
+    if not link.proto.factory_reset_options:  # the AX-12A's reset has no options: ID 1 at 1 Mbit/s
+        new_id, new_baud, kept = 1, factory_baud, f"nothing kept: ID 1, {factory_baud} bit/s"
     elif option == 0x02:
         new_id, new_baud, kept = sid, link.port.baudrate, "kept ID and baud"
     elif option == 0x01:
-        new_id, new_baud, kept = sid, 57600, "kept the ID; baud 57600"
+        new_id, new_baud, kept = sid, factory_baud, f"kept the ID; baud {factory_baud}"
     else:
-        new_id, new_baud, kept = 1, 57600, "nothing kept: ID 1, 57600 bit/s"
+        new_id, new_baud, kept = 1, factory_baud, f"nothing kept: ID 1, {factory_baud} bit/s"
     link.port.set_baud(new_baud)
     took = _wait_for(link, new_id)
     if took is None:
@@ -319,7 +324,7 @@ def _set_id(args: argparse.Namespace, link: DxlLink, table: ModelTable) -> int:
     from bridge.servo.control_table import model_name, with_article
 
     sid, new = args.id, args.new
-    max_id = 252 if link.protocol == 2 else 253
+    max_id = link.proto.max_id
     if not 0 <= new <= max_id:
         raise InputError(f"NEW: {new} is not a servo ID (0-{max_id})")
     if new == sid:
@@ -361,7 +366,7 @@ def _set_baud(args: argparse.Namespace, cfg: Config, link: DxlLink, table: Model
     index = table.baud_index(baud)
     if index is None:
         rates = ", ".join(str(v) for v in sorted(set(table.baud_rates.values())))
-        if link.protocol == 1:
+        if not link.proto.factory_reset_options:  # the AX-12A: 2 Mbit/s / (n + 1)
             rates = "2000000 / (n + 1) for n = 0..254"
         raise InputError(f"N: {baud} bit/s is not {with_article(table.name)} baud rate ({rates})")
     new_baud = table.baud_rates[index]

@@ -38,15 +38,24 @@ from collections.abc import Sequence
 
 from bridge.clock import Clock, SystemClock
 from bridge.config import BusConfig, Config, JointConfig, PolicyConfig
-from bridge.servo.control_table import AX_HARDWARE_MASK, decode_hardware_error
 from bridge.servo.errors import PortGoneError, TransactionError
 from bridge.servo.interface import BusReading, BusStats, HardwareFault, ServoBusError
 from bridge.servo.link import DxlLink
 from bridge.servo.port import BusPort
-from bridge.servo.protocol2 import ALERT_BIT, FastSyncRead, PacketError, SyncRead, SyncWrite
-from bridge.servo.rig_setup import P2_RAM_BLOCK, Joint, SetupReport, check_models, configure, make_joints
+from bridge.servo.protocol2 import FastSyncRead, PacketError, SyncRead, SyncWrite
+from bridge.servo.protocols import BusProtocol, protocol_of
+from bridge.servo.rig_setup import (
+    ACCESS_ERROR,
+    P2_RAM_BLOCK,
+    Joint,
+    SetupReport,
+    check_models,
+    configure,
+    make_joints,
+    read_firmware,
+)
 from bridge.servo.timing import DEFAULT_SLACK_S
-from bridge.servo.units import RigUnits, shutdown_mask
+from bridge.servo.units import RigUnits
 
 __all__ = ["DxlBus"]
 
@@ -92,9 +101,16 @@ class DxlBus:
         self._units = RigUnits([j.units for j in self._joints], [j.config.name for j in self._joints])
         self._ids = tuple(j.servo_id for j in self._joints)
         self._protocol = bus.protocol
+        self._proto: BusProtocol = protocol_of(bus.protocol)  # what differs by protocol, picked once
         self._read_velocity = read_velocity
         self._slack = timeout_slack_s
-        self._masks = tuple(shutdown_mask(j.config.shutdown, bus.protocol) for j in self._joints)
+        self._masks = tuple(self._proto.shutdown_mask(tuple(j.config.shutdown)) for j in self._joints)
+        #: each joint's Firmware Version, read at setup
+        self.firmware: tuple[int, ...] = ()
+        self._fast_missing = ""  # why Fast Sync Read is not used from the start ("" while it is)
+        self._fast_missing_logged = ""
+        self._poll_by_item = False  # the block poll was refused (Access Error): poll item by item
+        self._limp = False  # teaching by hand: torque off, no goals sent (limp() / rearm())
         self._stats = BusStats()
         self._link: DxlLink | None = None
         self._connected = False
@@ -102,7 +118,8 @@ class DxlBus:
         self.setup_reports: tuple[SetupReport, ...] = ()
         # per-tick packets (Protocol 2.0)
         ids = self._ids
-        self._sync_write = SyncWrite(_GOAL_POSITION, 4, ids) if bus.protocol == 2 else None
+        goal_address, goal_size = self._proto.goal_item
+        self._sync_write = SyncWrite(goal_address, goal_size, ids) if self._proto.group_reads else None
         if read_velocity:
             self._fast = FastSyncRead(_PRESENT_VELOCITY, 8, ids, "ii")
             self._plain = SyncRead(_PRESENT_VELOCITY, 8, ids, "ii")
@@ -178,6 +195,16 @@ class DxlBus:
         return None if self._connected else self._next_attempt
 
     @property
+    def fast_read_missing(self) -> str:
+        """Why setup did not take Fast Sync Read ("" when it did): an old firmware, or no reply."""
+        return self._fast_missing
+
+    @property
+    def limp(self) -> bool:
+        """Whether the bus is in teach mode (:meth:`go_limp`): torque off, no goals sent."""
+        return self._limp
+
+    @property
     def link(self) -> DxlLink | None:
         """The open link (for diagnostics and tests), None while disconnected."""
         return self._link
@@ -214,7 +241,7 @@ class DxlBus:
             self._stats.clamped += clamped
         self._goal_ticks = ticks
         link = self._link
-        if link is None:
+        if link is None or self._limp:
             return False
         try:
             if self._sync_write is not None:
@@ -235,7 +262,9 @@ class DxlBus:
         with housekeeping due) it is exactly ``write_goals`` then ``read``."""
         now = self._now()
         link = self._link
-        if not (self._hot and link is not None and not self._poll_now and now < self._next_poll):
+        if self._limp or not (
+            self._hot and link is not None and not self._poll_now and now < self._next_poll
+        ):
             self.write_goals(angles)
             return self.read()
         ticks, clamped = self._units.goals(angles)
@@ -287,9 +316,10 @@ class DxlBus:
 
     def hold(self) -> None:
         """Every goal becomes the present position (the last one read, if this read fails), clamped
-        into the joint limits: a servo moved by hand beyond them is not sent a goal out there."""
+        into the joint limits: a servo moved by hand beyond them is not sent a goal out there. Nothing in
+        teach mode (:meth:`go_limp`): the servos are limp until :meth:`rearm`."""
         link = self._link
-        if link is None:
+        if link is None or self._limp:
             return
         try:
             present = self._read_present(self._clock.monotonic())
@@ -321,10 +351,39 @@ class DxlBus:
                 self._lost(self._clock.monotonic(), exc)
                 return
 
+    def go_limp(self) -> None:
+        """Teach mode: torque off on the rig's joints (and only theirs), so that a hand can move them;
+        from now on no goal is sent and the housekeeping does not switch torque back on. Reads go on
+        (the positions follow the hand). :meth:`rearm` ends it."""
+        self._limp = True
+        self.torque_off()
+        log.info("%s: teach mode: torque off on ID %s", self.config.port, ", ".join(map(str, self._ids)))
+
+    def rearm(self) -> BusReading:
+        """End teach mode: every servo's goal becomes its present position and its torque goes on (its
+        setup runs again), so nothing drops or jumps; the Bus Watchdog is armed again. Returns a reading
+        with ``restarted`` set (the loop restarts from where the rig was left)."""
+        self._limp = False
+        self._torque_off_requested = False
+        link = self._link
+        if link is None:
+            log.warning("rearm: the bus is not connected; torque goes on at the reconnect")
+            return self.read()
+        try:
+            for j in self._joints:
+                self._reconfigure(link, j)
+            if self._proto.has_watchdog and self.config.watchdog_ms:
+                self._watchdog_on(link, self._ids)
+        except PortGoneError as exc:
+            return self._lost(self._clock.monotonic(), exc)
+        self._restart_pending = True
+        log.info("%s: teach mode over: torque on, holding where the rig was left", self.config.port)
+        return self.read()
+
     def close(self) -> None:
         """Switch the Bus Watchdog off (the servos keep their last goals) and close the port."""
         link = self._link
-        if link is not None and self._protocol == 2 and self.config.watchdog_ms:
+        if link is not None and self._proto.has_watchdog and self.config.watchdog_ms:
             with contextlib.suppress(PortGoneError):
                 link.port.send(SyncWrite(_WATCHDOG, 1, self._ids).encode([0] * len(self._ids)))
         self._drop_link()
@@ -338,9 +397,10 @@ class DxlBus:
         for attempt in range(1, SETUP_ATTEMPTS + 1):
             try:
                 check_models(link, self._joints)
+                firmware = tuple(read_firmware(link, j) for j in self._joints)
                 reports = [configure(link, j, cfg) for j in self._joints]
                 port.return_delay_s = cfg.return_delay_us * 1e-6
-                if self._protocol == 2 and cfg.watchdog_ms:
+                if self._proto.has_watchdog and cfg.watchdog_ms:
                     self._watchdog_on(link, self._ids)
                 break
             except TransactionError as exc:
@@ -357,12 +417,13 @@ class DxlBus:
         self._link = link
         self._connected = True
         self.setup_reports = tuple(reports)
+        self.firmware = firmware
         self._stats.setups += 1
         self._timeouts(port)
-        self._fast_active = cfg.fast_read
-        self._hot = cfg.fast_read and self._protocol == 2
         self._fast_failures = 0
         self._fast_retry_at = math.inf
+        self._poll_by_item = False
+        self._choose_read(link, firmware)
         self._alerting = frozenset()
         self._torque_off_requested = False
         self._next_poll = self._clock.monotonic() + self._poll_period
@@ -376,6 +437,33 @@ class DxlBus:
                 self._poll_now = True  # apply the policy at the first read
         self._faulted_view = frozenset(self._faulted)
         log.info("%s: %d servos set up at %d bit/s", cfg.port, len(self._joints), cfg.baud)
+
+    def _choose_read(self, link: DxlLink, firmware: Sequence[int]) -> None:
+        """Fast Sync Read, or Sync Read from the start: when a servo's firmware predates the instruction
+        (X430/X540 before v45, X330 before v46), or its first try gets no reply. Said once in the log."""
+        cfg = self.config
+        self._fast_missing = ""
+        if cfg.fast_read and self._proto.group_reads:
+            old = [
+                f"ID {j.servo_id} ({j.config.model}) has firmware v{fw}"
+                for j, fw in zip(self._joints, firmware, strict=True)
+                if fw < j.table.fast_sync_read_firmware
+            ]
+            if old:
+                first = min(j.table.fast_sync_read_firmware for j in self._joints)
+                self._fast_missing = f"{'; '.join(old)}, without Fast Sync Read (from v{first})"
+            else:
+                try:
+                    probe = self._read_fast(link)
+                except PortGoneError:
+                    probe = None
+                if probe is None:
+                    self._fast_missing = "no reply to its first Fast Sync Read"
+        self._fast_active = cfg.fast_read and self._proto.group_reads and not self._fast_missing
+        self._hot = self._fast_active
+        if self._fast_missing and self._fast_missing != self._fast_missing_logged:
+            log.warning("%s: %s; using Sync Read", cfg.port, self._fast_missing)
+            self._fast_missing_logged = self._fast_missing
 
     def _timeouts(self, port: BusPort) -> None:
         sw = self._sync_write.packet_length if self._sync_write is not None else 0
@@ -445,7 +533,7 @@ class DxlBus:
         link = self._link
         if link is None:
             return None
-        if self._protocol == 1:
+        if not self._proto.group_reads:
             return self._read_p1(link)
         if self._fast_active:
             got = self._read_fast(link)
@@ -454,7 +542,7 @@ class DxlBus:
                 return got
             self._fast_failed(now)
             return None
-        if self.config.fast_read and now >= self._fast_retry_at:
+        if self.config.fast_read and not self._fast_missing and now >= self._fast_retry_at:
             got = self._read_fast(link)
             if got is not None:
                 self._fast_active = True
@@ -529,12 +617,12 @@ class DxlBus:
         return ticks, tuple(v[0] for v in values) if self._read_velocity else None
 
     def _check_alerts(self, errors: Sequence[int]) -> None:
-        bit = ALERT_BIT if self._protocol == 2 else AX_HARDWARE_MASK
+        bit = self._proto.alert_mask
         alerting = frozenset(k for k, e in enumerate(errors) if e & bit)
         if alerting - self._alerting:
             self._poll_now = True  # a new Alert: look at Hardware Error Status now, not at the next poll
         self._alerting = alerting
-        if self._protocol == 1:
+        if not self._proto.group_reads:  # AX-12A: the status bits are the hardware errors
             self._ax_faults(errors)
 
     def _read_p1(self, link: DxlLink) -> Present | None:
@@ -564,7 +652,7 @@ class DxlBus:
         if not bits:
             log.info("%s: ID %d hardware error cleared", j.label, j.servo_id)
             return
-        names = decode_hardware_error(bits, self._protocol)
+        names = self._proto.decode_hardware_error(bits)
         torque_off = bool(bits & self._masks[k]) or not torque_on
         log.error(
             "%s: ID %d hardware error 0x%02x: %s%s",
@@ -579,7 +667,7 @@ class DxlBus:
 
     def _ax_faults(self, errors: Sequence[int]) -> None:
         for k, e in enumerate(errors):
-            bits = e & AX_HARDWARE_MASK
+            bits = e & self._proto.alert_mask
             if bits != self._hw_bits[k]:
                 self._note_fault(k, bits, not bits & self._masks[k])
                 if bits & self._masks[k]:
@@ -589,20 +677,51 @@ class DxlBus:
                 self._faulted_view = frozenset(self._faulted)
 
     def _poll_block(self, link: DxlLink) -> list[bytes] | None:
+        if self._poll_by_item:
+            return self._poll_items(link)
         if self._fast_active:
             fast = self._poll_fast
             data = link.request(fast.request, fast.reply_head, fast.reply_length, self._poll_timeout)
             if data is not None:
                 try:
-                    _, fields = fast.decode(data)
+                    errors, fields = fast.decode(data)
                 except PacketError:
                     pass
                 else:
-                    return [bytes(b) for b in fields[0]]
-        got = link.sync_read(self._poll_plain, self._poll_timeout)
-        if len(got) != len(self._ids):
+                    if not any(self._proto.error_number(e) == ACCESS_ERROR for e in errors):
+                        return [bytes(b) for b in fields[0]]
+                    return self._block_refused(link)
+        plain = self._poll_plain
+        got = link.sync_read(plain, self._poll_timeout, refusals=True)
+        if any(self._proto.error_number(st.error) == ACCESS_ERROR for st in got.values()):
+            return self._block_refused(link)
+        if len(got) != len(self._ids) or any(len(st.params) != plain.length for st in got.values()):
             return None
         return [got[i].params for i in self._ids]
+
+    def _block_refused(self, link: DxlLink) -> list[bytes] | None:
+        log.info(
+            "%s: the servos refuse a block read of %d..%d; polling item by item",
+            self.config.port,
+            P2_RAM_BLOCK[0],
+            sum(P2_RAM_BLOCK) - 1,
+        )
+        self._poll_by_item = True
+        return self._poll_items(link)
+
+    def _poll_items(self, link: DxlLink) -> list[bytes] | None:
+        """Torque Enable, Hardware Error Status and Bus Watchdog read one by one, in a block's layout."""
+        start, length = P2_RAM_BLOCK
+        out = []
+        for sid in self._ids:
+            block = bytearray(length)
+            try:
+                for address in (_TORQUE, 70, _WATCHDOG):
+                    block[address - start] = link.read(sid, address, 1)[0]
+            except TransactionError:
+                return None
+            out.append(bytes(block))
+        return out
 
     def _housekeeping(self, now: float) -> bool:
         """Poll Hardware Error Status, Torque Enable and the Bus Watchdog; apply the policies.
@@ -612,7 +731,7 @@ class DxlBus:
         link = self._link
         if link is None:
             return False
-        if self._protocol == 1:
+        if not self._proto.group_reads:
             return self._housekeeping_p1(link, now)
         self._count("error_polls")
         blocks = self._poll_block(link)
@@ -631,7 +750,7 @@ class DxlBus:
             elif torque:
                 self._faulted.discard(k)
                 self._rate_limited.discard(k)
-            elif not self._torque_off_requested:
+            elif not self._torque_off_requested and not self._limp:
                 label = self._joints[k].label
                 log.warning("%s: torque is off without a hardware error; setting it up again", label)
                 restart.append(k)

@@ -1,9 +1,10 @@
 """Control tables of the servo models the bus knows, by name: pure data, no I/O.
 
-Sources: the e-manual pages ``docs/en/dxl/x/xl430-w250.md``, ``xm430-w350.md``, ``xc330-m288.md`` and
-``docs/en/dxl/ax/ax-12a.md`` (ROBOTIS-GIT/emanual), and the address lists dynamixel-sdk 4.1 ships
-(``dynamixel_easy_sdk/control_table/*.model``); model numbers from its ``dynamixel.model``. Each item has
-a ``kind`` that :mod:`bridge.servo.units` turns into a physical value (ticks are that module's business).
+Sources: the e-manual pages ``docs/en/dxl/x/xl430-w250.md``, ``xm430-w350.md``, ``xc330-m288.md``,
+``xl330-m288.md``, ``xl330-m077.md`` and ``docs/en/dxl/ax/ax-12a.md`` (ROBOTIS-GIT/emanual), and the
+address lists dynamixel-sdk 4.1 ships (``dynamixel_easy_sdk/control_table/*.model``); model numbers
+from its ``dynamixel.model``. Each item has a ``kind`` that :mod:`bridge.servo.units` turns into a
+physical value (ticks are that module's business).
 
 Names are the e-manual's ("Present Position"); :func:`find_item` also takes ``present_position``,
 ``present-position`` or any case.
@@ -21,6 +22,8 @@ __all__ = [
     "MODELS",
     "MODEL_NAMES",
     "XC330_M288",
+    "XL330_M077",
+    "XL330_M288",
     "XL430_W250",
     "XM430_W350",
     "Item",
@@ -57,12 +60,10 @@ AX_HARDWARE_MASK = 0x01 | 0x04 | 0x20
 
 
 def decode_hardware_error(bits: int, protocol: int = 2) -> tuple[str, ...]:
-    """Names of the set bits: ``0x24`` -> ``("overheating", "overload")``."""
-    table = HARDWARE_ERROR_BITS if protocol == 2 else AX_ERROR_BITS
-    names = tuple(name for name, bit in table.items() if bits & (1 << bit))
-    known = sum(1 << b for b in table.values())
-    extra = tuple(f"bit{b}" for b in range(8) if bits & ~known & (1 << b))
-    return names + extra
+    """Names of the set bits: ``0x24`` -> ``("overheating", "overload")`` (the protocol's strategy)."""
+    from bridge.servo.protocols import protocol_of
+
+    return protocol_of(protocol).decode_hardware_error(bits)
 
 
 @dataclass(frozen=True, slots=True)
@@ -104,6 +105,8 @@ class ModelTable:
     eeprom_end: int  # first RAM address
     baud_rates: Mapping[int, int]  # Baud Rate register value -> bit/s
     operating_modes: frozenset[int] = frozenset()
+    #: the first firmware version with Fast Sync Read (0x8A): 45 on X430/X540, 46 on X330 (e-manual)
+    fast_sync_read_firmware: int = 45
     _by_key: dict[str, Item] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -149,17 +152,10 @@ X_BAUD_RATES: Mapping[int, int] = {
 
 
 def baud_supported(baud: int, protocol: int) -> bool:
-    """Whether servos on ``protocol`` can run at ``baud``: Protocol 2.0 (X-series) one of its Baud Rate
-    register's rates; Protocol 1.0 (AX, MX, RX) 2 Mbit/s / (n + 1) for a register value n, within the
-    3 % the servos accept (57600 for n = 34, 115200 for n = 16), or MX's 2.25, 2.5 and 3 Mbit/s."""
-    if protocol == 2:
-        return baud in X_BAUD_RATES.values()
-    if baud <= 0:
-        return False
-    if baud in (2_250_000, 2_500_000, 3_000_000):
-        return True
-    n = round(2_000_000 / baud) - 1
-    return any(0 <= k <= 254 and abs(2_000_000 / (k + 1) - baud) <= 0.03 * baud for k in (n - 1, n, n + 1))
+    """Whether servos on ``protocol`` can run at ``baud`` (:meth:`BusProtocol.baud_supported`)."""
+    from bridge.servo.protocols import protocol_of
+
+    return protocol_of(protocol).baud_supported(baud)
 
 
 # --- X-series -----------------------------------------------------------------------------------------
@@ -313,7 +309,33 @@ XC330_M288 = ModelTable(
     64,
     {k: v for k, v in X_BAUD_RATES.items() if k <= 6},
     frozenset({0, 1, 3, 4, 5, 16}),
+    46,
 )
+
+
+def _xl330(name: str, number: int) -> ModelTable:
+    """XL330-M288 (1200) and XL330-M077 (1190): 5 V, current sensing in 1 mA, current-based position."""
+    return ModelTable(
+        name,
+        number,
+        2,
+        _x_series(
+            voltage_range=(31, 70),
+            velocity_max=2047,
+            current_limit=True,
+            pwm_slope=True,
+            drive_mode_max=5,
+            baud_max=6,
+        ),
+        64,
+        {k: v for k, v in X_BAUD_RATES.items() if k <= 6},
+        frozenset({0, 1, 3, 4, 5, 16}),
+        46,
+    )
+
+
+XL330_M288 = _xl330("XL330-M288", 1200)
+XL330_M077 = _xl330("XL330-M077", 1190)
 
 
 # --- AX-12A (Protocol 1.0) ----------------------------------------------------------------------------
@@ -375,7 +397,9 @@ AX_12A = ModelTable(
 )
 
 #: Models whose control table the bus knows, by the names the config uses.
-MODELS: Mapping[str, ModelTable] = {m.name: m for m in (XL430_W250, XM430_W350, XC330_M288, AX_12A)}
+MODELS: Mapping[str, ModelTable] = {
+    m.name: m for m in (XL430_W250, XM430_W350, XC330_M288, XL330_M288, XL330_M077, AX_12A)
+}
 _BY_NUMBER: Mapping[tuple[int, int], ModelTable] = {(m.protocol, m.model_number): m for m in MODELS.values()}
 
 #: Model numbers -> names, for `bridge scan` (from dynamixel-sdk 4.1's dynamixel.model, Protocol 2.0;

@@ -7,9 +7,8 @@ itself failing (USB unplugged, the simulator killed): the bus drops it and recon
 
 from __future__ import annotations
 
-from bridge.servo.control_table import decode_hardware_error
 from bridge.servo.interface import ServoBusError
-from bridge.servo.protocol2 import describe_error
+from bridge.servo.protocols import PROTOCOL_1, protocol_of
 
 __all__ = [
     "CorruptReplyError",
@@ -44,14 +43,17 @@ class ServoError(TransactionError):
         self.servo_id = servo_id
         self.error = error
         self.protocol = protocol
-        reason = describe_error(error) if protocol == 2 else describe_error_bits(error)
-        super().__init__(f"ID {servo_id} refused {what}: {reason}")
+        super().__init__(f"ID {servo_id} refused {what}: {protocol_of(protocol).describe_error(error)}")
+
+    @property
+    def number(self) -> int:
+        """The Protocol 2.0 error number (1-7; 7 is Access Error), 0 on Protocol 1.0."""
+        return protocol_of(self.protocol).error_number(self.error)
 
 
 def describe_error_bits(error: int) -> str:
     """A Protocol 1.0 status error byte: ``0x08`` -> ``"range error"``."""
-    names = decode_hardware_error(error, 1)
-    return ", ".join(n.replace("_", " ") + " error" for n in names) if names else "no error"
+    return PROTOCOL_1.describe_error(error)
 
 
 class PortGoneError(ServoBusError):

@@ -16,11 +16,10 @@ from typing import Any
 
 import dynamixel_sdk
 
-from bridge.servo.control_table import AX_HARDWARE_MASK, Item
+from bridge.servo.control_table import Item
 from bridge.servo.errors import CorruptReplyError, NoReplyError, NotSupportedError, PortGoneError, ServoError
 from bridge.servo.port import BusPort
 from bridge.servo.protocol2 import (
-    ALERT_BIT,
     BROADCAST_ID,
     Instruction,
     Status,
@@ -28,6 +27,7 @@ from bridge.servo.protocol2 import (
     SyncRead,
     encode_instruction,
 )
+from bridge.servo.protocols import BusProtocol, protocol_of
 
 __all__ = ["DxlLink"]
 
@@ -47,6 +47,7 @@ class DxlLink:
     def __init__(self, port: BusPort, protocol: int) -> None:
         self.port = port
         self.protocol = protocol
+        self.proto: BusProtocol = protocol_of(protocol)
         self.packet: Any = dynamixel_sdk.PacketHandler(float(protocol))
         #: further tries of a read or write whose reply was lost or corrupt (both are idempotent)
         self.retries = 2
@@ -75,11 +76,8 @@ class DxlLink:
         if comm != _OK:
             raise PortGoneError(f"{self.port.port_name}: {what} failed ({self.packet.getTxRxResult(comm)})")
         self.alerts[servo_id] = error
-        if self.protocol == 2:
-            if error & 0x7F:
-                raise ServoError(servo_id, error, 2, what)
-        elif error & ~AX_HARDWARE_MASK & 0x7F:
-            raise ServoError(servo_id, error, 1, what)
+        if self.proto.refusal(error):
+            raise ServoError(servo_id, error, self.protocol, what)
 
     def ping(self, servo_id: int) -> int | None:
         """The model number of ``servo_id``, or None when it does not answer."""
@@ -129,10 +127,10 @@ class DxlLink:
         self._check(comm, error, servo_id, "Reboot")
 
     def factory_reset(self, servo_id: int, option: int) -> None:
-        if self.protocol == 1:
-            comm, error = self._sdk(self.packet.factoryReset, servo_id)
-        else:
+        if self.proto.factory_reset_options:
             comm, error = self._sdk(self.packet.factoryReset, servo_id, option)
+        else:
+            comm, error = self._sdk(self.packet.factoryReset, servo_id)
         self._check(comm, error, servo_id, "Factory Reset")
 
     def sync_write_p1(self, address: int, size: int, values: Sequence[tuple[int, int]]) -> None:
@@ -178,9 +176,10 @@ class DxlLink:
             if more:
                 buf += more
 
-    def sync_read(self, group: SyncRead, timeout_s: float) -> dict[int, Status]:
+    def sync_read(self, group: SyncRead, timeout_s: float, *, refusals: bool = False) -> dict[int, Status]:
         """Send a plain Sync Read and collect the status of each listed servo (with the data asked for)
-        before the timeout."""
+        before the timeout. ``refusals``: a status with an error number is taken too, whatever its
+        length (a servo that refuses the read may send less data)."""
         port = self.port
         port.flush_input()
         port.send(group.request)
@@ -196,18 +195,25 @@ class DxlLink:
                 continue
             for status in stream.feed(data):
                 # a status of another length is a late reply to an earlier transaction, not this one's
-                if status.servo_id in wanted and len(status.params) == group.length:
+                if status.servo_id in wanted and (
+                    len(status.params) == group.length or (refusals and self.proto.error_number(status.error))
+                ):
                     got[status.servo_id] = status
         return got
 
     def broadcast_ping(
-        self, first_wait_s: float, gap_s: float, longest_s: float
+        self,
+        first_wait_s: float,
+        gap_s: float,
+        longest_s: float,
+        worst_case_s: Callable[[int], float] | None = None,
     ) -> list[tuple[int, int, int]]:
         """Protocol 2.0 broadcast ping: ``(id, model number, firmware)`` of every servo that answers.
 
         Listening ends ``first_wait_s`` after the ping if nobody answers, ``gap_s`` after the last reply
-        otherwise, and ``longest_s`` after the ping at the latest (bounded by the replies, not by a fixed
-        window for 252 IDs as in the SDK's broadcastPing).
+        otherwise but not before ``worst_case_s(highest ID heard)`` after the ping, and ``longest_s``
+        after the ping at the latest (bounded by the replies, not by a fixed window for 252 IDs as in
+        the SDK's broadcastPing).
         """
         port = self.port
         port.flush_input()
@@ -226,7 +232,10 @@ class DxlLink:
                     if len(p) == 3 and status.servo_id not in found:
                         found[status.servo_id] = (status.servo_id, p[0] | p[1] << 8, p[2])
                         self.alerts[status.servo_id] = status.error
-                deadline = min(now + gap_s, end)
+                quiet = now + gap_s
+                if worst_case_s is not None and found:
+                    quiet = max(quiet, start + worst_case_s(max(found)))
+                deadline = min(quiet, end)
             elif now >= deadline:
                 break
         if stream.corrupt:
@@ -248,4 +257,4 @@ def ping_status_length() -> int:
 
 def alert(error: int, protocol: int) -> bool:
     """Whether a status error byte reports a hardware problem."""
-    return bool(error & (ALERT_BIT if protocol == 2 else AX_HARDWARE_MASK))
+    return bool(error & protocol_of(protocol).alert_mask)

@@ -31,15 +31,17 @@ from bridge.servo.control_table import AX_HARDWARE_MASK, MODELS, Item, ModelTabl
 from bridge.servo.errors import ServoError
 from bridge.servo.interface import ServoBusError, SetupError
 from bridge.servo.link import DxlLink
+from bridge.servo.protocols import protocol_of
 from bridge.servo.units import (
     JointUnits,
     UnitsError,
     profile_acceleration_raw,
     profile_velocity_raw,
-    shutdown_mask,
 )
 
-__all__ = ["Joint", "SetupReport", "check_models", "configure", "make_joints"]
+__all__ = ["Joint", "SetupReport", "check_models", "configure", "make_joints", "read_block"]
+
+ACCESS_ERROR = 7
 
 log = logging.getLogger(__name__)
 
@@ -99,6 +101,35 @@ def make_joints(joints: Sequence[JointConfig]) -> list[Joint]:
 PING_ATTEMPTS = 3  # a servo is missing only when this many pings in a row get no reply
 
 
+def read_block(link: DxlLink, j: Joint, start: int, length: int) -> bytes:
+    """``length`` bytes from ``start`` in one Read; a servo that refuses the block with an Access Error
+    (a firmware that will not read across undefined addresses) is read item by item instead, the gaps
+    between its items reading 0."""
+    try:
+        return link.read(j.servo_id, start, length)
+    except ServoError as exc:
+        if exc.number != ACCESS_ERROR:
+            raise
+    log.info(
+        "%s: ID %d refused a block read at %d (%d bytes); reading item by item",
+        j.label,
+        j.servo_id,
+        start,
+        length,
+    )
+    block = bytearray(length)
+    for it in j.table.items:
+        if start <= it.address and it.end <= start + length:
+            off = it.address - start
+            block[off : off + it.size] = link.read(j.servo_id, it.address, it.size)
+    return bytes(block)
+
+
+def read_firmware(link: DxlLink, j: Joint) -> int:
+    """The servo's Firmware Version."""
+    return link.read(j.servo_id, protocol_of(j.table.protocol).firmware_address, 1)[0]
+
+
 def check_models(link: DxlLink, joints: Sequence[Joint]) -> None:
     """Ping every joint's ID and check its model number; nothing is written. A lost reply is pinged again
     (``PING_ATTEMPTS``): a busy bus is not a missing servo."""
@@ -125,12 +156,12 @@ def check_models(link: DxlLink, joints: Sequence[Joint]) -> None:
 def _targets(j: Joint, bus: BusConfig) -> list[tuple[Item, int, str]]:
     """The EEPROM items setup owns, their wanted values and the config key each comes from."""
     t = j.table
-    proto = t.protocol
+    proto = protocol_of(t.protocol)
     rdt = (t.item("Return Delay Time"), bus.return_delay_us // 2, "bus.return_delay_us")
-    shutdown = (t.item("Shutdown"), shutdown_mask(j.config.shutdown, proto), j.key("shutdown"))
+    shutdown = (t.item("Shutdown"), proto.shutdown_mask(tuple(j.config.shutdown)), j.key("shutdown"))
     lo, hi = j.units.min_tick, j.units.max_tick
     lo_key, hi_key = ("min_deg", "max_deg") if j.config.direction > 0 else ("max_deg", "min_deg")
-    if proto == 1:
+    if proto.family == "AX":
         return [
             rdt,
             (t.item("CW Angle Limit"), lo, j.key(lo_key)),
@@ -163,18 +194,20 @@ def _write(link: DxlLink, j: Joint, item: Item, value: int, key: str) -> None:
 
 def configure(link: DxlLink, j: Joint, bus: BusConfig) -> SetupReport:
     """Apply the settings to one servo and switch its torque on holding the present position."""
-    if j.table.protocol == 1:
-        return _configure_p1(link, j, bus)
+    return _CONFIGURE[protocol_of(j.table.protocol).family](link, j, bus)
+
+
+def _configure_x(link: DxlLink, j: Joint, bus: BusConfig) -> SetupReport:
     sid = j.servo_id
     t = j.table
     start, length = P2_RAM_BLOCK
-    ram = link.read(sid, start, length)
+    ram = read_block(link, j, start, length)
     torque = ram[64 - start]
     if ram[68 - start] < 2:  # Status Return Level: writes must be answered for setup to check them
         link.write_no_reply(sid, 68, b"\x02")
     hw = ram[70 - start]
     e_start, e_len = P2_EEPROM_BLOCK
-    eeprom = link.read(sid, e_start, e_len)
+    eeprom = read_block(link, j, e_start, e_len)
     diffs = [(it, v, key) for it, v, key in _targets(j, bus) if _value(eeprom, e_start, it) != v]
     switched_off = False
     if diffs:
@@ -185,13 +218,13 @@ def configure(link: DxlLink, j: Joint, bus: BusConfig) -> SetupReport:
             log.info("%s: ID %d torque off to write its EEPROM", j.label, sid)
         for it, v, key in diffs:
             _write(link, j, it, v, key)
-        check = link.read(sid, e_start, e_len)
+        check = read_block(link, j, e_start, e_len)
         for it, v, key in diffs:
             got = _value(check, e_start, it)
             if got != v:
                 raise SetupError(f"{key}: ID {sid} did not keep {it.name} = {v} (reads {got})")
         log.info("%s: ID %d EEPROM written: %s", j.label, sid, ", ".join(it.name for it, _, _ in diffs))
-    profile = link.read(sid, 108, 8)
+    profile = read_block(link, j, 108, 8)
     acc = profile_acceleration_raw(j.config.profile_acceleration_deg_s2, j.config.model)
     vel = profile_velocity_raw(j.config.profile_velocity_deg_s, j.config.model)
     if _value(profile, 108, t.item("Profile Acceleration")) != acc:
@@ -252,3 +285,6 @@ def _configure_p1(link: DxlLink, j: Joint, bus: BusConfig) -> SetupReport:
     torque_on = link.read_item(sid, t.item("Torque Enable")) == 1
     written = tuple(it.name for it, _, _ in diffs)
     return SetupReport(j.index, sid, written, switched_off, hw, present, torque_on)
+
+
+_CONFIGURE = {"X": _configure_x, "AX": _configure_p1}

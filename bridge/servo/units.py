@@ -21,8 +21,9 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-from bridge.config import SHUTDOWN_BITS, JointConfig
-from bridge.servo.control_table import AX_ERROR_BITS, Item, ModelTable, decode_hardware_error
+from bridge.config import JointConfig
+from bridge.servo.control_table import Item, ModelTable, decode_hardware_error
+from bridge.servo.protocols import protocol_of
 
 __all__ = [
     "MODEL_UNITS",
@@ -60,7 +61,7 @@ class ModelUnits:
     velocity_rpm: float  # Present/Goal Velocity (X), Moving Speed (AX)
     profile_acceleration_rpm2: float | None
     current_ma: float | None = None
-    protocol: int = 2
+    profile_velocity_max: int = 32767  # Profile Velocity (X); Moving Speed's 1023 on the AX-12A
 
     @property
     def degrees_per_tick(self) -> float:
@@ -80,8 +81,10 @@ MODEL_UNITS: Mapping[str, ModelUnits] = {
     "XL430-W250": ModelUnits("XL430-W250", 4096.0, (0, 4095), _X_EXTENDED, 0.229, 214.577),
     "XM430-W350": ModelUnits("XM430-W350", 4096.0, (0, 4095), _X_EXTENDED, 0.229, 214.577, 2.69),
     "XC330-M288": ModelUnits("XC330-M288", 4096.0, (0, 4095), _X_EXTENDED, 0.229, 214.577, 1.0),
+    "XL330-M288": ModelUnits("XL330-M288", 4096.0, (0, 4095), _X_EXTENDED, 0.229, 214.577, 1.0),
+    "XL330-M077": ModelUnits("XL330-M077", 4096.0, (0, 4095), _X_EXTENDED, 0.229, 214.577, 1.0),
     # 1024 ticks span 300 degrees: 1228.8 per turn
-    "AX-12A": ModelUnits("AX-12A", 1024 * 360 / 300, (0, 1023), None, 0.111, None, None, 1),
+    "AX-12A": ModelUnits("AX-12A", 1024 * 360 / 300, (0, 1023), None, 0.111, None, None, 1023),
 }
 
 
@@ -95,7 +98,7 @@ def profile_velocity_raw(deg_s: float, model: str) -> int:
     if deg_s <= 0:
         return 0
     raw = max(1, round(_deg_to_rpm(deg_s) / u.velocity_rpm))
-    return min(raw, 1023 if u.protocol == 1 else 32767)
+    return min(raw, u.profile_velocity_max)
 
 
 def profile_acceleration_raw(deg_s2: float, model: str) -> int:
@@ -108,8 +111,7 @@ def profile_acceleration_raw(deg_s2: float, model: str) -> int:
 
 def shutdown_mask(names: Sequence[str], protocol: int = 2) -> int:
     """The Shutdown register for these hardware-error names (Protocol 1.0: the AX bits that exist)."""
-    table = SHUTDOWN_BITS if protocol == 2 else AX_ERROR_BITS
-    return sum(1 << table[n] for n in set(names) if n in table)
+    return protocol_of(protocol).shutdown_mask(tuple(names))
 
 
 @dataclass(frozen=True)
@@ -287,7 +289,7 @@ def physical(item: Item, raw: int, table: ModelTable) -> tuple[float | str | Non
             return "off", ""
     if kind == "profile_velocity" and raw == 0:
         return "no profile", ""
-    if kind == "velocity" and table.protocol == 1 and item.name == "Moving Speed" and raw == 0:
+    if kind == "velocity" and item.name == "Moving Speed" and raw == 0:  # the AX-12A's
         return "full speed", ""
     scale = _scale(item, table)
     if scale is not None:
