@@ -262,7 +262,7 @@ class Bus:
             if len(p) != 4:
                 err = ErrorNumber.DATA_LENGTH
             else:
-                err, params = s.read(p[0] | p[1] << 8, p[2] | p[3] << 8)
+                err, params = _read_reply(s, p[0] | p[1] << 8, p[2] | p[3] << 8)
         elif inst in (_WRITE, _REG_WRITE):
             if len(p) < 3:
                 err = ErrorNumber.DATA_LENGTH
@@ -315,9 +315,9 @@ class Bus:
             for s in hearing:
                 s.reboot(now)
         elif inst == _FACTORY_RESET:
-            if len(p) == 1 and p[0] != 0xFF:
-                for s in hearing:
-                    if s.factory_reset(p[0], now) == ErrorNumber.NONE:
+            if len(p) == 1:
+                for s in hearing:  # "reset all" to the broadcast ID is ignored from firmware 42 on
+                    if (p[0] != 0xFF or s.firmware < 42) and s.factory_reset(p[0], now) == ErrorNumber.NONE:
                         s.reboot(now)
         elif inst == _CLEAR:
             for s in hearing:
@@ -380,7 +380,7 @@ class Bus:
                 s = by_id.get(sid)
                 if s is None or s.status_return_level < 1:
                     continue
-                err, data = s.read(address, length)
+                err, data = _read_reply(s, address, length)
                 out.append(self._status(s, err, data))
             return
         if 8 + sum(length + 4 for _, _, length in requests) > MAX_PACKET_LEN:
@@ -389,8 +389,8 @@ class Bus:
         complete = True
         for sid, address, length in requests:
             s = by_id.get(sid)
-            if s is None or s.status_return_level < 1:
-                complete = False
+            if s is None or s.status_return_level < 1 or not s.has_fast_read:
+                complete = False  # a firmware without the instruction ignores it: the chain stops here
                 break
             err, data = s.read(address, length)
             if err:
@@ -468,6 +468,15 @@ class Bus:
                 out.append(Reply(sid, p1.encode_status(sid, err | s.error_bits(), params), delay))
         if self._ids != [x.id for x in self._all]:
             self._reindex()
+
+
+def _read_reply(s: Servo, address: int, length: int) -> tuple[int, bytes]:
+    """A Read's status: the data, or with an error number the data of the length asked for, zeros (the
+    status keeps the Read's layout, as a Fast Sync Read's error block does)."""
+    err, data = s.read(address, length)
+    if err and 0 < length <= MAX_PACKET_LEN - 11:
+        data = bytes(length)
+    return err, data
 
 
 def ax_baud_index(baud: int) -> int:

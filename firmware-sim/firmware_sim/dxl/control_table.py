@@ -1,6 +1,7 @@
 """Control tables of the simulated X-series servos, as data.
 
-Sources: e-manual ``docs/en/dxl/x/xl430-w250.md``, ``xm430-w350.md``, ``xc330-m288.md`` (ROBOTIS-GIT/emanual)
+Sources: e-manual ``docs/en/dxl/x/xl430-w250.md``, ``xm430-w350.md``, ``xc330-m288.md``, ``xl330-m288.md``,
+``xl330-m077.md`` (ROBOTIS-GIT/emanual)
 and the address lists shipped in dynamixel-sdk 4.1 (``dynamixel_easy_sdk/control_table/*.model``).
 Addresses 0-63 are EEPROM (persisted, locked while Torque Enable is 1), 64 and up RAM.
 
@@ -67,6 +68,10 @@ class Units:
     realtime_tick_wrap: int = 32768  # Realtime Tick (120) counts ms modulo this
     nominal_voltage_raw: int = 120  # what Present Input Voltage reads on a healthy supply
     idle_temperature_c: int = 30  # what Present Temperature reads at rest
+    # the motor (spec sheets, at the nominal voltage; approximate): what the forces model scales by
+    stall_torque_nm: float = 1.4
+    stall_current_ma: float = 1400.0
+    no_load_rpm: float = 57.0
 
 
 BAUD_RATES: Mapping[int, int] = {
@@ -91,6 +96,8 @@ class ModelSpec:
     baud_rates: Mapping[int, int]
     units: Units
     indirect_address: tuple[tuple[int, int, int], ...] = ()  # (first address item, first data item, count)
+    #: the first firmware with Fast Sync/Bulk Read (and Drive Mode bit 3): 45 on X430, 46 on X330
+    fast_sync_read_firmware: int = 45
     _by_name: dict[str, Item] = field(init=False, repr=False, compare=False)
     _owner: tuple[Item | None, ...] = field(init=False, repr=False, compare=False)
 
@@ -165,6 +172,7 @@ def _x_series(
     baud_max: int,
     protocol_range: tuple[int, int],
     pwm_slope: bool,
+    shutdown: int = 52,
 ) -> list[Item]:
     vmax, vmin, vlo, vhi = voltage_limits
     vel_default, vel_max = velocity_limit
@@ -190,7 +198,7 @@ def _x_series(
         Item("Max Position Limit", 48, 4, RW, 4095, 0, 4095, unit="pulse"),
         Item("Min Position Limit", 52, 4, RW, 0, 0, 4095, unit="pulse"),
         Item("Startup Configuration", 60, 1, RW, 0, 0, 3),
-        Item("Shutdown", 63, 1, RW, 52, 0, 255),
+        Item("Shutdown", 63, 1, RW, shutdown, 0, 255),
         Item("Torque Enable", 64, 1, RW, 0, 0, 1),
         Item("LED", 65, 1, RW, 0, 0, 1),
         Item("Status Return Level", 68, 1, RW, 2, 0, 2),
@@ -261,7 +269,7 @@ XL430_W250 = ModelSpec(
     ),
     operating_modes=frozenset({1, 3, 4, 16}),  # no current sensing: no modes 0 and 5
     baud_rates=BAUD_RATES,
-    units=Units(load_percent=0.1, nominal_voltage_raw=111),
+    units=Units(load_percent=0.1, nominal_voltage_raw=111, stall_torque_nm=1.4, stall_current_ma=1400.0),
     indirect_address=((168, 224, 28), (578, 634, 28)),
 )
 
@@ -286,7 +294,7 @@ XM430_W350 = ModelSpec(
     ),
     operating_modes=_X430_MODES,
     baud_rates=BAUD_RATES,
-    units=Units(current_ma=2.69, nominal_voltage_raw=120),
+    units=Units(current_ma=2.69, nominal_voltage_raw=120, stall_torque_nm=4.1, stall_current_ma=2300.0),
     indirect_address=((168, 224, 28), (578, 634, 28)),
 )
 
@@ -311,11 +319,81 @@ XC330_M288 = ModelSpec(
     ),
     operating_modes=_X430_MODES,
     baud_rates={k: v for k, v in BAUD_RATES.items() if k <= 6},
-    units=Units(current_ma=1.0, nominal_voltage_raw=50),
+    units=Units(
+        current_ma=1.0,
+        nominal_voltage_raw=50,
+        stall_torque_nm=0.93,
+        stall_current_ma=1800.0,
+        no_load_rpm=103.0,
+    ),
     indirect_address=((168, 208, 20),),
+    fast_sync_read_firmware=46,
 )
 
-MODELS: Mapping[str, ModelSpec] = {m.name: m for m in (XL430_W250, XM430_W350, XC330_M288)}
+
+def _xl330(
+    name: str, number: int, velocity_limit: int, gains: tuple[int, int, int, int, int], units: Units
+) -> ModelSpec:
+    """XL330-M288 / XL330-M077 (e-manual ``xl330-m288.md``, ``xl330-m077.md``): 5 V, current in 1 mA,
+    current-based position mode, Shutdown 53 (input voltage too)."""
+    return ModelSpec(
+        name=name,
+        model_number=number,
+        firmware_version=52,
+        items=tuple(
+            _x_series(
+                model_number=number,
+                temperature_limit=70,
+                voltage_limits=(70, 35, 31, 70),
+                velocity_limit=(velocity_limit, 2047),
+                gains=gains,
+                current_limit=1750,
+                drive_mode_max=5,
+                baud_max=6,
+                protocol_range=(2, 22),
+                pwm_slope=True,
+                shutdown=53,
+            )
+            + _indirect(168, 208, 20, 227)
+        ),
+        operating_modes=_X430_MODES,
+        baud_rates={k: v for k, v in BAUD_RATES.items() if k <= 6},
+        units=units,
+        indirect_address=((168, 208, 20),),
+        fast_sync_read_firmware=46,
+    )
+
+
+XL330_M288 = _xl330(
+    "XL330-M288",
+    1200,
+    445,
+    (1600, 180, 0, 0, 400),
+    Units(
+        current_ma=1.0,
+        nominal_voltage_raw=50,
+        stall_torque_nm=0.52,
+        stall_current_ma=1470.0,
+        no_load_rpm=103.0,
+    ),
+)
+XL330_M077 = _xl330(
+    "XL330-M077",
+    1190,
+    1620,
+    (400, 40, 0, 400, 400),
+    Units(
+        current_ma=1.0,
+        nominal_voltage_raw=50,
+        stall_torque_nm=0.215,
+        stall_current_ma=1470.0,
+        no_load_rpm=383.0,
+    ),
+)
+
+MODELS: Mapping[str, ModelSpec] = {
+    m.name: m for m in (XL430_W250, XM430_W350, XC330_M288, XL330_M288, XL330_M077)
+}
 MODELS_BY_NUMBER: Mapping[int, ModelSpec] = {m.model_number: m for m in MODELS.values()}
 
 

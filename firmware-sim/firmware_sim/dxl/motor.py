@@ -38,6 +38,7 @@ import logging
 import math
 from dataclasses import dataclass
 
+from firmware_sim.dxl.forces import Forces
 from firmware_sim.dxl.profile import (
     Profile,
     ProfileType,
@@ -92,6 +93,7 @@ class MotorState:
     moving_status: int  # bitfield as in the e-manual (in-position, profile ongoing, profile type bits)
     velocity_trajectory: int
     position_trajectory: int
+    stalled: bool = False  # driven into a hard stop (forces): Moving stays 1, Following Error is set
 
 
 def _wrap32(value: int) -> int:
@@ -131,6 +133,11 @@ class Motor:
         self._rebase_torque_on = False
         self._clear_pending = False
         self._last_mode: int | None = None
+        #: the world around the shaft (hard stops, a hand, a load); None: the ideal shaft alone
+        self.forces: Forces | None = None
+        #: the fraction of its stall output the drive may give (the servo sets it from its limits)
+        self.available = 1.0
+        self._shift = 0.0  # sum of the re-basings: internal position - world position
 
     # -- commands -------------------------------------------------------------------------------------
 
@@ -206,6 +213,15 @@ class Motor:
         Drive Mode); a profile in progress is shifted with the shaft, so nothing jumps physically."""
         self._clear_pending = True
 
+    def displace(self, delta: float) -> None:
+        """The shaft was moved by ``delta`` pulses from outside (a displacement the forces held, folded
+        into the motor at a torque change): the motor now stands (or moves) from there."""
+        if delta == 0.0:
+            return
+        same = self._trajectory is self._motion
+        self._motion = self._motion.shifted(delta)
+        self._trajectory = self._motion if same else self._trajectory.shifted(delta)
+
     def reboot(self, now: float) -> None:
         """Reboot / power cycle: torque off, shaft stays, Present Position re-based into one turn."""
         self.set_torque(False, now)
@@ -221,6 +237,11 @@ class Motor:
         """The control table's motion items at ``now``."""
         self._apply_pending(settings, now)
         p, v = self._motion.sample(now)
+        stalled = False
+        forces = self.forces
+        if forces is not None and forces.active:
+            shaft = forces.step(now, p - self._shift, v, self._torque, self.available)
+            p, v, stalled = shaft.position + self._shift, shaft.velocity, shaft.stalled
         sign = -1 if settings.reverse else 1
         offset = _offset(settings)
         present = _wrap32(_round(sign * p + offset))
@@ -239,6 +260,9 @@ class Motor:
                 status |= IN_POSITION
         elif ongoing:
             status |= PROFILE_ONGOING
+        if stalled:
+            status = (status & ~IN_POSITION) | FOLLOWING_ERROR
+            moving = True
         return MotorState(
             present,
             velocity,
@@ -246,6 +270,7 @@ class Motor:
             status,
             _round(sign * vt / self._vel_unit),
             _wrap32(_round(sign * pt + offset)),
+            stalled,
         )
 
     # -- internals ------------------------------------------------------------------------------------
@@ -270,6 +295,7 @@ class Motor:
         delta = sign * (shown % self._upr - shown)
         if delta == 0.0:
             return
+        self._shift += delta
         self._motion = self._motion.shifted(delta)
         self._trajectory = (
             self._motion if self._trajectory is self._motion else self._trajectory.shifted(delta)

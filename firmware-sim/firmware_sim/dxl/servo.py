@@ -46,11 +46,13 @@ Choices where the e-manual is silent (so a test can pin them):
 
 from __future__ import annotations
 
+import math
 import struct
 from dataclasses import dataclass
 from enum import IntEnum
 
 from .control_table import EEPROM_END, Item, ModelSpec
+from .forces import Forces
 from .motor import MotionSettings, Motor, MotorState
 from .protocol2 import ALERT_BIT, ErrorNumber
 
@@ -159,10 +161,17 @@ class Servo:
         now: float = 0.0,
         eeprom: bytes | None = None,
         initial_position: float = 2048.0,
+        *,
+        firmware: int | None = None,
+        hard_stop: tuple[int, int] | None = None,
     ) -> None:
         self.spec = spec
+        #: Firmware Version (6): what the firmware-dependent behaviour follows (docs/firmware-sim.md)
+        self.firmware = spec.firmware_version if firmware is None else firmware
+        if not 0 <= self.firmware <= 255:
+            raise ValueError(f"firmware version {self.firmware} is not 0-255")
         self.mem = spec.defaults()
-        self.mem[A_FIRMWARE] = spec.firmware_version
+        self.mem[A_FIRMWARE] = self.firmware
         self.mem[A_ID] = servo_id
         self.mem[A_BAUD] = baud_index
         if eeprom is not None:
@@ -178,9 +187,12 @@ class Servo:
         self._boot_time = now
         self._busy_until = now
         self._last_sample = now
+        upr = spec.units.position_per_rev
+        self.forces = Forces(hard_stop, free_speed=spec.units.no_load_rpm * upr / 60.0)
         self.motor = Motor(
-            position_unit_per_rev=spec.units.position_per_rev, initial_raw_position=initial_position
+            position_unit_per_rev=upr, initial_raw_position=self.forces.clamp(initial_position)
         )
+        self.motor.forces = self.forces
         self._boot(now)
 
     # ----------------------------------------------------------------- registers
@@ -220,6 +232,16 @@ class Servo:
     @property
     def hardware_error_status(self) -> int:
         return self.mem[A_HW_ERROR]
+
+    @property
+    def has_fast_read(self) -> bool:
+        """Fast Sync Read / Fast Bulk Read exist from firmware 45 (X430) / 46 (X330)."""
+        return self.firmware >= self.spec.fast_sync_read_firmware
+
+    @property
+    def has_clear(self) -> bool:
+        """The Clear instruction exists from firmware 42 (e-manual Protocol 2.0, Clear)."""
+        return self.firmware >= 42
 
     def listening(self, now: float) -> bool:
         """False while the firmware restarts after Reboot / Factory Reset."""
@@ -289,6 +311,26 @@ class Servo:
         self._voltage_raw = raw
         self._update_hardware_errors(self._last_sample if now is None else now)
 
+    def turn(self, ticks: int, now: float | None = None) -> None:
+        """A hand turns the shaft by ``ticks``: free with torque off; with torque on the servo resists
+        and returns (a current spike). The hard stops still hold."""
+        at = self._last_sample if now is None else now
+        self._sample(at)
+        self.forces.turn(float(ticks))
+        self._sample(at)
+
+    def set_load(self, torque_nm: float, now: float | None = None) -> None:
+        """A steady external torque on the shaft (N m, positive toward increasing world ticks)."""
+        stall = self.spec.units.stall_torque_nm
+        if not math.isfinite(torque_nm) or abs(torque_nm) > 10.0 * stall:
+            raise ValueError(
+                f"torque {torque_nm!r} N m is not within +-{10.0 * stall:g} (10x the stall torque)"
+            )
+        at = self._last_sample if now is None else now
+        self._sample(at)
+        self.forces.set_load(torque_nm / stall)
+        self._sample(at)
+
     def set_temperature(self, celsius: int, now: float | None = None) -> None:
         if not 0 <= celsius <= 255:
             raise ValueError(f"temperature {celsius} is not 0-255 degC")
@@ -309,6 +351,27 @@ class Servo:
             if now >= expiry:
                 self._trip_watchdog(max(expiry, self._last_sample))
         self._sample(now)
+
+    def _available(self) -> float:
+        """The fraction of its stall output the drive may give: Goal PWM within PWM Limit, Current Limit,
+        and in the current modes (0, 5) Goal Current."""
+        mem = self.mem
+        pwm_limit = _u16(mem, A_PWM_LIMIT)
+        goal_pwm = abs(int.from_bytes(mem[A_GOAL_PWM : A_GOAL_PWM + 2], "little", signed=True))
+        frac = min(goal_pwm, pwm_limit) / 885.0
+        units = self.spec.units
+        if self._has_current and units.current_ma is not None:
+            per = units.current_ma / units.stall_current_ma
+            frac = min(frac, _u16(mem, A_CURRENT_LIMIT) * per)
+            if mem[A_OPERATING_MODE] in (0, 5):
+                goal = abs(int.from_bytes(mem[A_GOAL_CURRENT : A_GOAL_CURRENT + 2], "little", signed=True))
+                frac = min(frac, goal * per)
+        return max(0.0, min(1.0, frac))
+
+    def _motor_torque(self, on: bool, now: float) -> None:
+        """Torque on/off: a displacement the forces held becomes where the motor stands."""
+        self.motor.displace(self.forces.fold())
+        self.motor.set_torque(on, now)
 
     def _trip_watchdog(self, at: float) -> None:
         self.motor.stop(at)
@@ -343,6 +406,9 @@ class Servo:
             now = self._last_sample
         self._last_sample = now
         mem = self.mem
+        forces = self.forces
+        if forces.active:
+            self.motor.available = self._available()
         st: MotorState = self.motor.sample(now, self.settings())
         velocity = st.present_velocity
         # plausible drive effort: proportional to speed, nothing with torque off
@@ -352,6 +418,8 @@ class Servo:
         else:
             pwm = 0
         effort = round(pwm * 0.15) if self._has_current else round(pwm * 1000 / 885 * 0.15)
+        if forces.active:
+            pwm, effort = self._forced_effort(pwm, effort, now)
         # whole ms since boot (the epsilon keeps 32.767 s from reading 32766 in binary floating point)
         tick = int((now - self._boot_time) * 1000.0 + 1e-6) % self.spec.units.realtime_tick_wrap
         # 120 tick, 122 moving, 123 moving status, 124 PWM, 126 current/load, 128 velocity, 132 position,
@@ -370,13 +438,32 @@ class Servo:
             st.position_trajectory,
         )
 
+    def _forced_effort(self, pwm: int, effort: int, now: float) -> tuple[int, int]:
+        """Present PWM and Present Current/Load with the forces' effort (a stall, a load, a hand)."""
+        forces = self.forces
+        f = forces.effort
+        units = self.spec.units
+        pwm = max(-885, min(885, pwm + round(f * 885)))
+        if self._has_current and units.current_ma is not None:
+            effort = max(-32767, min(32767, effort + round(f * units.stall_current_ma / units.current_ma)))
+        else:
+            effort = max(-1000, min(1000, effort + round(f * 1000)))
+        if forces.overloaded and not self._injected & (1 << HardwareError.OVERLOAD):
+            self._injected |= 1 << HardwareError.OVERLOAD  # persistent load beyond the output: Overload
+            forces.overload_s = 0.0
+            self._update_hardware_errors(now)
+        elif int(forces.heat) != self.mem[A_PRESENT_TEMPERATURE] - self._temperature_c:
+            self._update_hardware_errors(now)
+        return pwm, effort
+
     def _update_hardware_errors(self, now: float) -> None:
         mem = self.mem
         cond = 0
         v = self._voltage_raw
+        temperature = min(255, self._temperature_c + int(self.forces.heat))
         if v < _u16(mem, A_MIN_VOLTAGE) or v > _u16(mem, A_MAX_VOLTAGE):
             cond |= 1 << HardwareError.INPUT_VOLTAGE
-        if self._temperature_c > mem[A_TEMPERATURE_LIMIT]:
+        if temperature > mem[A_TEMPERATURE_LIMIT]:
             cond |= 1 << HardwareError.OVERHEATING
         mask = mem[A_SHUTDOWN]
         new_latch = (cond | self._injected) & mask
@@ -384,10 +471,10 @@ class Servo:
         status = self._latched | cond | self._injected
         mem[A_HW_ERROR] = status
         _put(mem, A_PRESENT_VOLTAGE, 2, v)
-        mem[A_PRESENT_TEMPERATURE] = self._temperature_c
+        mem[A_PRESENT_TEMPERATURE] = temperature
         if self._latched and mem[A_TORQUE]:
             mem[A_TORQUE] = 0
-            self.motor.set_torque(False, now)
+            self._motor_torque(False, now)
 
     # ----------------------------------------------------------------- boot
     def _boot(self, now: float) -> None:
@@ -418,6 +505,7 @@ class Servo:
     def reboot(self, now: float) -> None:
         """Restart the firmware (call after the Reboot status packet has been produced)."""
         self._sample(now)
+        self.motor.displace(self.forces.fold())
         self.motor.reboot(now)
         self._boot(now)
         self._busy_until = now + self.boot_time_s
@@ -431,7 +519,7 @@ class Servo:
         keep_id = self.mem[A_ID]
         keep_baud = self.mem[A_BAUD]
         self.mem[:EEPROM_END] = self.spec.defaults()[:EEPROM_END]
-        self.mem[A_FIRMWARE] = self.spec.firmware_version
+        self.mem[A_FIRMWARE] = self.firmware
         if option in (0x01, 0x02):
             self.mem[A_ID] = keep_id
         if option == 0x02:
@@ -439,7 +527,11 @@ class Servo:
         return ErrorNumber.NONE
 
     def clear(self, params: bytes, now: float) -> int:
-        """Clear instruction: only option 0x01 (multi-turn reset), only while not moving."""
+        """Clear instruction: only option 0x01 (multi-turn reset), only while not moving. Goal Position
+        becomes the re-based Present Position (the servo holds where it is, one turn's worth away from
+        the goal it had)."""
+        if not self.has_clear:
+            return ErrorNumber.INSTRUCTION
         if len(params) != len(CLEAR_MULTI_TURN):
             return ErrorNumber.DATA_LENGTH
         if params != CLEAR_MULTI_TURN:
@@ -449,6 +541,7 @@ class Servo:
             return ErrorNumber.RESULT_FAIL
         self.motor.clear_multi_turn(now)
         self._sample(now)
+        _put(self.mem, A_GOAL_POSITION, 4, _s32(self.mem, A_PRESENT_POSITION))
         return ErrorNumber.NONE
 
     # ----------------------------------------------------------------- read / write
@@ -518,6 +611,8 @@ class Servo:
             return ErrorNumber.DATA_RANGE
         if A_BAUD in values and values[A_BAUD] not in spec.baud_rates:
             return ErrorNumber.DATA_RANGE
+        if A_DRIVE_MODE in values and values[A_DRIVE_MODE] & ~self._drive_mode_bits():
+            return ErrorNumber.DATA_RANGE
         goals = [g for g in _GOAL_ADDRESSES if g in values]
         if goals:
             if self.mem[A_BUS_WATCHDOG] == 0xFF:
@@ -526,6 +621,16 @@ class Servo:
             if err:
                 return err
         return ErrorNumber.NONE
+
+    def _drive_mode_bits(self) -> int:
+        """Drive Mode bits this firmware has: bit 0 reverse; bit 2 time-based profile from v42; bit 3
+        torque on by goal update from v45 (X430) / v46 (X330)."""
+        bits = 0x01 | 0x02
+        if self.firmware >= 42:
+            bits |= 0x04
+        if self.has_fast_read:
+            bits |= 0x08
+        return bits
 
     def _limit(self, values: dict[int, int], address: int, size: int) -> int:
         if address in values:
@@ -635,7 +740,7 @@ class Servo:
             return
         if on == before:
             return
-        self.motor.set_torque(on, now)
+        self._motor_torque(on, now)
         self._sample(now)  # torque on in Position mode re-bases Present Position (motor)
         if on:
             if mem[A_OPERATING_MODE] in (3, 4, 5):

@@ -157,7 +157,7 @@ def test_bad_arguments_exit_2_with_one_line_from_the_real_command(tmp_path: Path
     assert proc.stdout == ""
     assert proc.stderr == (
         "firmware-sim: error: --model: unknown Dynamixel model 'XL999' "
-        "(known: XL430-W250, XM430-W350, XC330-M288, AX-12A)\n"
+        "(known: XL430-W250, XM430-W350, XC330-M288, XL330-M288, XL330-M077, AX-12A)\n"
     )
     assert not os.path.lexists(path)
 

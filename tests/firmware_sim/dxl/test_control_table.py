@@ -25,6 +25,8 @@ SDK_FILE = {
     "XL430-W250": "xl430_w250.model",
     "XM430-W350": "xm430_w350.model",
     "XC330-M288": "xc330_m288_fw52.model",
+    "XL330-M288": "xl330_m288_fw52.model",
+    "XL330-M077": "xl330_m077_fw52.model",
 }
 # the SDK's easy-API aliases (two names for the same indirect ranges), not control-table items
 _SDK_ALIASES = {
@@ -154,7 +156,7 @@ def test_defaults_image_holds_every_default(spec: ModelSpec) -> None:
     # undefined gaps are 0 and owned by no item
     for gap in (14, 19, 28, 30, 71, 75, 92, 99, 148):
         assert spec.item_at(gap) is None and mem[gap] == 0, gap
-    assert (spec.item_at(62) is None) == (spec is not XC330_M288)  # PWM Slope only on the X330
+    assert (spec.item_at(62) is None) == (spec.fast_sync_read_firmware == 45)  # PWM Slope only on the X330
     assert spec.item_at(spec.table_size) is None
 
 

@@ -515,7 +515,9 @@ def test_status_error_numbers(rig: Rig) -> None:
     assert h.write(1, A_RDT, b"\x00").raw == status(1, ACCESS)
     assert h.write(1, A_MAX_POSITION, (4000).to_bytes(4, "little")).raw == status(1, ACCESS)
     assert h.write(1, 14, b"\x00").raw == status(1, ACCESS)
-    assert h.read(1, 14, 1).raw == status(1, ACCESS)
+    # a refused Read's status still carries the data asked for (zeros): the Read status's layout
+    assert h.read(1, 14, 1).raw == status(1, ACCESS, b"\x00")
+    assert h.read(1, 661, 8).raw == status(1, ACCESS, bytes(8))  # past the end of the table
     # nothing was changed by any refused write
     assert h.value(1, A_RDT, 1) == 250
     assert h.value(1, A_MODEL, 2) == XL430
