@@ -18,10 +18,10 @@ from collections.abc import Sequence
 from bridge import __version__
 from bridge.errors import DeviceError, InputError
 
-from . import ctl, demo, devices, hid, operate, record, replay, run, scan, servo
+from . import calibrate, ctl, demo, devices, hid, operate, record, replay, run, scan, servo
 from ._one_line import OneLineArgumentParser
 
-_SUBCOMMAND_MODULES = (demo, run, operate, replay, record, ctl, devices, scan, servo, hid)
+_SUBCOMMAND_MODULES = (demo, run, operate, replay, record, ctl, devices, scan, calibrate, servo, hid)
 
 
 def build_parser() -> argparse.ArgumentParser:

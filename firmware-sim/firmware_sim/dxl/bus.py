@@ -106,8 +106,13 @@ class Bus:
         model: str,
         models_of: Mapping[int, str] | None = None,
         baud: int = 57600,
+        *,
+        firmware: int | None = None,
+        hard_stops: Mapping[int, tuple[int, int]] | None = None,
     ) -> Bus:
-        """Factory-fresh servos with these IDs, all at ``baud`` bps; raises ValueError on bad input."""
+        """Factory-fresh servos with these IDs, all at ``baud`` bps; raises ValueError on bad input.
+        ``firmware``: every X-series servo's Firmware Version (default: the model's); ``hard_stops``:
+        by ID, the shaft's mechanical stops (world ticks, :mod:`firmware_sim.dxl.forces`)."""
         servos: list[AnyServo] = []
         seen: set[int] = set()
         for servo_id in ids:
@@ -128,10 +133,16 @@ class Bus:
             if index is None:
                 rates = ", ".join(str(v) for v in spec.baud_rates.values())
                 raise ValueError(f"baud {baud} is not a {spec.name} baud rate ({rates})")
-            servos.append(Servo(spec, servo_id=servo_id, baud_index=index))
+            stop = (hard_stops or {}).get(servo_id)
+            servos.append(Servo(spec, servo_id=servo_id, baud_index=index, firmware=firmware, hard_stop=stop))
         for servo_id in models_of or {}:
             if servo_id not in seen:
                 raise ValueError(f"model given for ID {servo_id}, which is not on the bus")
+        for servo_id in hard_stops or {}:
+            if servo_id not in seen:
+                raise ValueError(f"hard stop given for ID {servo_id}, which is not on the bus")
+            if isinstance(next(s for s in servos if s.id == servo_id), p1.AxServo):
+                raise ValueError(f"hard stop given for ID {servo_id}, an AX-12A (X-series only)")
         return cls(servos)
 
     # ----------------------------------------------------------------- bookkeeping

@@ -45,13 +45,28 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
     p.add_argument(
         "--model",
         default="XL430-W250",
-        help="model of every servo: XL430-W250, XM430-W350, XC330-M288 or AX-12A (default: %(default)s)",
+        help="model of every servo: XL430-W250, XM430-W350, XC330-M288, XL330-M288, XL330-M077 or AX-12A "
+        "(default: %(default)s)",
     )
     p.add_argument("--link", metavar="PATH", help="symlink to create for the pty device (required)")
     p.add_argument(
         "--model-of", metavar="ID=MODEL", action="append", default=[], help="model of one servo (repeatable)"
     )
     p.add_argument("--baud", default="57600", help="the servos' initial baud rate in bit/s (default: 57600)")
+    p.add_argument(
+        "--firmware",
+        metavar="N",
+        help="Firmware Version of every X-series servo (address 6; default: the model's, 48 on X430, "
+        "52 on X330); below 45 (X430) / 46 (X330) there is no Fast Sync Read",
+    )
+    p.add_argument(
+        "--hard-stop",
+        metavar="ID=LO:HI",
+        action="append",
+        default=[],
+        help="mechanical stops of a servo's shaft, in ticks as Present Position reads them at power-up "
+        "(the shaft starts at 2048); repeatable",
+    )
     p.add_argument(
         "--wire-timing",
         action="store_true",
@@ -104,6 +119,39 @@ def parse_models_of(items: list[str], ids: list[int]) -> dict[int, str]:
         if servo_id not in ids:
             raise SimInputError(f"--model-of: id {servo_id} is not in --ids {','.join(map(str, ids))}")
         out[servo_id] = parse_model(model, "--model-of")
+    return out
+
+
+def parse_firmware(text: str | None) -> int | None:
+    if text is None:
+        return None
+    if not _DECIMAL.fullmatch(text.strip()) or int(text) > 255:
+        raise SimInputError(f"--firmware: {text!r} is not a firmware version (0-255)")
+    return int(text)
+
+
+_TICKS = re.compile(r"-?[0-9]{1,7}")
+
+
+def parse_hard_stops(items: list[str], ids: list[int], models: dict[int, str]) -> dict[int, tuple[int, int]]:
+    out: dict[int, tuple[int, int]] = {}
+    for item in items:
+        key, sep, span = item.partition("=")
+        lo, colon, hi = span.partition(":")
+        if not sep or not colon or not _DECIMAL.fullmatch(key.strip()):
+            raise SimInputError(f"--hard-stop: {item!r} is not ID=LO:HI")
+        if not _TICKS.fullmatch(lo.strip()) or not _TICKS.fullmatch(hi.strip()):
+            raise SimInputError(f"--hard-stop: {item!r}: LO and HI must be integers (ticks)")
+        servo_id, low, high = int(key), int(lo), int(hi)
+        if servo_id not in ids:
+            raise SimInputError(f"--hard-stop: id {servo_id} is not in --ids {','.join(map(str, ids))}")
+        if servo_id in out:
+            raise SimInputError(f"--hard-stop: id {servo_id} is given twice")
+        if models[servo_id] == AX_MODEL:
+            raise SimInputError(f"--hard-stop: id {servo_id} is an AX-12A (hard stops are X-series only)")
+        if not low < high:
+            raise SimInputError(f"--hard-stop: {item!r}: LO must be below HI")
+        out[servo_id] = (low, high)
     return out
 
 
@@ -187,6 +235,8 @@ def _run(args: argparse.Namespace) -> int:
     models_of = parse_models_of(args.model_of, ids)
     models = {i: models_of.get(i, model) for i in ids}
     baud = parse_baud(args.baud, sorted(set(models.values())))
+    firmware = parse_firmware(args.firmware)
+    hard_stops = parse_hard_stops(args.hard_stop, ids, models)
     faults = WireFaults(
         drop_rate=parse_rate(args.drop_rate, "--drop-rate"),
         corrupt_rate=parse_rate(args.corrupt_rate, "--corrupt-rate"),
@@ -196,7 +246,7 @@ def _run(args: argparse.Namespace) -> int:
     check_paths(args.link, control_path, args.state)
 
     clock = clock_from_zero()  # the servos power up at t = 0
-    bus = Bus.create(ids, model, models_of=models_of, baud=baud)
+    bus = Bus.create(ids, model, models_of=models_of, baud=baud, firmware=firmware, hard_stops=hard_stops)
     slots = dict(zip(ids, bus.all_servos, strict=True))  # by the ID given on the command line
     store = EepromStore(args.state, models) if args.state else None
     if store is not None:

@@ -120,6 +120,8 @@ class ControlCommands:
             "hardware_error": self._hardware_error,
             "voltage": self._voltage,
             "temperature": self._temperature,
+            "turn": self._turn,
+            "load": self._load,
             "reset_stats": self._reset_stats,
             "peek": self._peek,
         }
@@ -225,6 +227,26 @@ class ControlCommands:
         celsius = _integer(req, "celsius", 0, 255)
         servo.set_temperature(celsius, now=self.server.clock())
         return {"id": servo_id, "celsius": celsius}
+
+    def _turn(self, req: Mapping[str, Any]) -> dict[str, Any]:
+        """A hand turns the shaft by ``ticks`` (free with torque off; resisted and returned with it on)."""
+        servo_id, servo = self._servo(req)
+        ticks = _integer(req, "ticks", -1_000_000, 1_000_000)
+        turn = getattr(servo, "turn", None)  # the X-series servos' (an AX-12A has no forces model)
+        if turn is None:
+            raise CommandError(f"turn: servo {servo_id} has no simulated shaft forces (X-series only)")
+        turn(ticks, now=self.server.clock())
+        return {"id": servo_id, "ticks": ticks}
+
+    def _load(self, req: Mapping[str, Any]) -> dict[str, Any]:
+        """A steady external torque (N m, positive toward increasing ticks; 0 removes it)."""
+        servo_id, servo = self._servo(req)
+        torque = _number(req, "torque", -100.0, 100.0)
+        set_load = getattr(servo, "set_load", None)
+        if set_load is None:
+            raise CommandError(f"load: servo {servo_id} has no simulated shaft forces (X-series only)")
+        set_load(torque, now=self.server.clock())
+        return {"id": servo_id, "torque": torque}
 
     def _peek(self, req: Mapping[str, Any]) -> dict[str, Any]:
         """Read a servo's control table as the firmware holds it, without a packet on the wire (a second
