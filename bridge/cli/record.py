@@ -1,7 +1,7 @@
 """``bridge record OUT.jsonl``: record keyframes while you steer, loadable by ``bridge replay``.
 
     bridge record OUT.jsonl [--config FILE] [--hid SELECTOR] [--port PATH] [--baud N]
-                  [--rate HZ | --on-button N] [--duration S]
+                  [--rate HZ | --on-button N] [--duration S] [--by-hand]
 
 The daemon runs as ``bridge run`` does (trackball, control socket, policies); each keyframe is where
 the camera is (the servos' present position; the commanded one while a read fails), ``--rate`` times a
@@ -9,6 +9,9 @@ second (default 10) or once per press of button ``N``. Times start at 0 and incr
 rig writes ``{"t", "pan_deg", "tilt_deg"}`` lines, a rig with a roll joint ``{"t", "q"}``. The file is
 written to a temporary name and renamed into place when the recording stops (Ctrl-C included): what was
 recorded is kept, and OUT never holds half a line.
+
+``--by-hand`` teaches instead of steering: torque off on the rig's joints, the pose recorded as you
+move the rig, torque back on at the end holding where it was left (:mod:`bridge.cli.record_by_hand`).
 """
 
 from __future__ import annotations
@@ -47,6 +50,9 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
     when.add_argument("--on-button", type=_button, metavar="N", help="one keyframe per press of button N")
     p.add_argument("--duration", type=positive_float, metavar="S", help="stop after S seconds")
     p.add_argument("--socket", metavar="PATH", help="control socket path (overrides socket.path)")
+    p.add_argument(
+        "--by-hand", action="store_true", help="torque off: record the rig as you move it by hand (teach)"
+    )
     p.set_defaults(func=_run, fast_exit=True)
 
 
@@ -112,6 +118,17 @@ def _run(args: argparse.Namespace) -> int:
     )
     if args.on_button is not None:
         recorder.period = None
+    if args.by_hand:
+        from .record_by_hand import run_by_hand
+
+        with atomic_output(out, "OUT") as tmp:
+            lines: list[str] = []
+            try:
+                run_by_hand(args, cfg, recorder.line, lines)
+            finally:
+                tmp.write_text("".join(line + "\n" for line in lines))
+        print(f"bridge record: {len(lines)} keyframes to {args.out}", flush=True)
+        return 0
     with atomic_output(out, "OUT") as tmp:
         try:
             code = run_daemon(
