@@ -114,31 +114,24 @@ class Forces:
         d0 = self.displacement
         load = self.load
         avail = max(0.0, min(1.0, available))
-        if dt > 0.0:
-            if not torque:
-                d = d0 + load * self.free_speed * dt
-            elif abs(load) > avail:
-                excess = abs(load) - avail
-                d = d0 + math.copysign(excess * self.free_speed * dt, load)
-            else:
-                target = load * FULL_EFFORT_ERROR
-                d = target + (d0 - target) * math.exp(-dt / RETURN_TAU_S)
-        else:
-            d = d0
+        rate = 0.0  # dD/dt at ``now``
+        if not torque:
+            rate = load * self.free_speed
+        elif abs(load) > avail:
+            rate = math.copysign((abs(load) - avail) * self.free_speed, load)
+        d = d0 + rate * dt
+        if torque and abs(load) <= avail:
+            target = load * FULL_EFFORT_ERROR
+            d = target + (d0 - target) * math.exp(-dt / RETURN_TAU_S)
+            rate = -(d - target) / RETURN_TAU_S
         raw = ideal + d
         shaft = self.clamp(raw)
         clamped = shaft != raw
         if clamped:
             d = shaft - ideal
         self.displacement = d
-        previous = self._shaft
         self._shaft = shaft
-        if clamped:
-            velocity = 0.0
-        elif dt > 0.0 and previous is not None and d != d0:
-            velocity = ideal_velocity + (d - d0) / dt
-        else:
-            velocity = ideal_velocity
+        velocity = 0.0 if clamped else ideal_velocity + rate
         demand = 0.0
         if torque:
             demand = max(-avail, min(avail, -d / FULL_EFFORT_ERROR))
