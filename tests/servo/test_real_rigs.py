@@ -100,7 +100,7 @@ def test_an_xl330_rig_sets_up_and_reads_current_based_servos(start_sim: SimFacto
 
 def _sim_rig(tmp_path: Path, sim_path: Path, pan_model: str = "XL430-W250") -> Path:
     """A rig config whose pan joint may go anywhere within the turn (the stops are the calibration's)."""
-    text = Path("configs/default.toml").read_text()
+    text = (Path(__file__).resolve().parents[2] / "configs" / "default.toml").read_text()
     text = text.replace('port = "/tmp/dxl0"', f'port = "{sim_path}"').replace(
         "usb_latency_ms = 1.0 ", "usb_latency_ms = 10.0"
     )

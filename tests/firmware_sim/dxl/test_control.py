@@ -139,12 +139,12 @@ def test_servo_commands_reach_the_servo(start_sim: SimFactory) -> None:
         (
             {"cmd": "fly"},
             "unknown cmd 'fly' (known: appear, corrupt_rate, delay, drop_rate, garbage, "
-            "hardware_error, peek, reset_stats, state, temperature, vanish, voltage)",
+            "hardware_error, load, peek, reset_stats, state, temperature, turn, vanish, voltage)",
         ),
         (
             {},
             "unknown cmd None (known: appear, corrupt_rate, delay, drop_rate, garbage, "
-            "hardware_error, peek, reset_stats, state, temperature, vanish, voltage)",
+            "hardware_error, load, peek, reset_stats, state, temperature, turn, vanish, voltage)",
         ),
         ({"cmd": "drop_rate"}, "drop_rate: missing field 'value'"),
         ({"cmd": "drop_rate", "value": 1.5}, "drop_rate: field 'value' must be in [0, 1], got 1.5"),
