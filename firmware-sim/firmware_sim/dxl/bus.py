@@ -106,8 +106,13 @@ class Bus:
         model: str,
         models_of: Mapping[int, str] | None = None,
         baud: int = 57600,
+        *,
+        firmware: int | None = None,
+        hard_stops: Mapping[int, tuple[int, int]] | None = None,
     ) -> Bus:
-        """Factory-fresh servos with these IDs, all at ``baud`` bps; raises ValueError on bad input."""
+        """Factory-fresh servos with these IDs, all at ``baud`` bps; raises ValueError on bad input.
+        ``firmware``: every X-series servo's Firmware Version (default: the model's); ``hard_stops``:
+        by ID, the shaft's mechanical stops (world ticks, :mod:`firmware_sim.dxl.forces`)."""
         servos: list[AnyServo] = []
         seen: set[int] = set()
         for servo_id in ids:
@@ -128,10 +133,16 @@ class Bus:
             if index is None:
                 rates = ", ".join(str(v) for v in spec.baud_rates.values())
                 raise ValueError(f"baud {baud} is not a {spec.name} baud rate ({rates})")
-            servos.append(Servo(spec, servo_id=servo_id, baud_index=index))
+            stop = (hard_stops or {}).get(servo_id)
+            servos.append(Servo(spec, servo_id=servo_id, baud_index=index, firmware=firmware, hard_stop=stop))
         for servo_id in models_of or {}:
             if servo_id not in seen:
                 raise ValueError(f"model given for ID {servo_id}, which is not on the bus")
+        for servo_id in hard_stops or {}:
+            if servo_id not in seen:
+                raise ValueError(f"hard stop given for ID {servo_id}, which is not on the bus")
+            if isinstance(next(s for s in servos if s.id == servo_id), p1.AxServo):
+                raise ValueError(f"hard stop given for ID {servo_id}, an AX-12A (X-series only)")
         return cls(servos)
 
     # ----------------------------------------------------------------- bookkeeping
@@ -262,7 +273,7 @@ class Bus:
             if len(p) != 4:
                 err = ErrorNumber.DATA_LENGTH
             else:
-                err, params = s.read(p[0] | p[1] << 8, p[2] | p[3] << 8)
+                err, params = _read_reply(s, p[0] | p[1] << 8, p[2] | p[3] << 8)
         elif inst in (_WRITE, _REG_WRITE):
             if len(p) < 3:
                 err = ErrorNumber.DATA_LENGTH
@@ -315,9 +326,9 @@ class Bus:
             for s in hearing:
                 s.reboot(now)
         elif inst == _FACTORY_RESET:
-            if len(p) == 1 and p[0] != 0xFF:
-                for s in hearing:
-                    if s.factory_reset(p[0], now) == ErrorNumber.NONE:
+            if len(p) == 1:
+                for s in hearing:  # "reset all" to the broadcast ID is ignored from firmware 42 on
+                    if (p[0] != 0xFF or s.firmware < 42) and s.factory_reset(p[0], now) == ErrorNumber.NONE:
                         s.reboot(now)
         elif inst == _CLEAR:
             for s in hearing:
@@ -380,7 +391,7 @@ class Bus:
                 s = by_id.get(sid)
                 if s is None or s.status_return_level < 1:
                     continue
-                err, data = s.read(address, length)
+                err, data = _read_reply(s, address, length)
                 out.append(self._status(s, err, data))
             return
         if 8 + sum(length + 4 for _, _, length in requests) > MAX_PACKET_LEN:
@@ -389,8 +400,8 @@ class Bus:
         complete = True
         for sid, address, length in requests:
             s = by_id.get(sid)
-            if s is None or s.status_return_level < 1:
-                complete = False
+            if s is None or s.status_return_level < 1 or not s.has_fast_read:
+                complete = False  # a firmware without the instruction ignores it: the chain stops here
                 break
             err, data = s.read(address, length)
             if err:
@@ -468,6 +479,15 @@ class Bus:
                 out.append(Reply(sid, p1.encode_status(sid, err | s.error_bits(), params), delay))
         if self._ids != [x.id for x in self._all]:
             self._reindex()
+
+
+def _read_reply(s: Servo, address: int, length: int) -> tuple[int, bytes]:
+    """A Read's status: the data, or with an error number the data of the length asked for, zeros (the
+    status keeps the Read's layout, as a Fast Sync Read's error block does)."""
+    err, data = s.read(address, length)
+    if err and 0 < length <= MAX_PACKET_LEN - 11:
+        data = bytes(length)
+    return err, data
 
 
 def ax_baud_index(baud: int) -> int:
