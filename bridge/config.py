@@ -40,6 +40,7 @@ __all__ = [
     "PolicyConfig",
     "PresetConfig",
     "RemoteConfig",
+    "SiteConfig",
     "SocketConfig",
     "WebConfig",
     "default_config_path",
@@ -107,10 +108,14 @@ def _f(
     hi: float | None = None,
     lo_open: bool = False,
     check: Callable[[Any], str | None] | None = None,
+    required: bool = False,
 ) -> Any:
     """A config field: ``default``, its one-line ``doc``, ``unit`` and range ``[lo, hi]`` (``lo_open``:
-    ``lo`` excluded), and ``check`` returning an error text for a bad value."""
+    ``lo`` excluded), and ``check`` returning an error text for a bad value. A ``required`` key must be
+    given whenever its table is (the default then only fills the built-in instance)."""
     meta = {"doc": doc, "unit": unit, "lo": lo, "hi": hi, "lo_open": lo_open, "check": check}
+    if required:
+        meta["required"] = True
     if isinstance(default, (list, dict)):
         return field(default_factory=lambda: default.copy(), metadata=meta)
     if dataclasses.is_dataclass(default):
@@ -532,6 +537,49 @@ class WebConfig:
 
 
 @dataclass(frozen=True)
+class SiteConfig:
+    """``[site]``: where the rig stands and which way it faces (``docs/look-at.md``); absent: unknown."""
+
+    lat_deg: float = _f(
+        0.0,
+        "geodetic latitude of the rig (WGS84), north positive",
+        unit="deg",
+        lo=-90.0,
+        hi=90.0,
+        required=True,
+    )
+    lon_deg: float = _f(
+        0.0, "longitude of the rig (WGS84), east positive", unit="deg", lo=-180.0, hi=180.0, required=True
+    )
+    alt_m: float = _f(
+        0.0,
+        "height of the rig above the WGS84 ellipsoid (not above sea level)",
+        unit="m",
+        lo=-11000.0,
+        hi=1e5,
+    )
+    north_pan_deg: float = _f(
+        0.0,
+        "pan at which the camera faces true north (rotctld's rotator.north_pan_deg defaults to it)",
+        unit="deg",
+        lo=-360.0,
+        hi=360.0,
+    )
+
+    @property
+    def lat_rad(self) -> float:
+        return _rad(self.lat_deg)
+
+    @property
+    def lon_rad(self) -> float:
+        return math.radians(self.lon_deg)
+
+    @property
+    def north_pan_rad(self) -> float:
+        return math.radians(self.north_pan_deg)
+
+
+@dataclass(frozen=True)
 class Config:
     """The whole file. ``source`` is where it came from (``<defaults>`` when built in)."""
 
@@ -554,6 +602,7 @@ class Config:
     socket: SocketConfig = _f(SocketConfig(), "control and telemetry socket")
     web: WebConfig = _f(WebConfig(), "the web console")
     remote: RemoteConfig = _f(RemoteConfig(), "remote operation over Zenoh")
+    site: SiteConfig | None = _f(None, "where the rig stands (look and track); absent: unknown")
     source: str = field(default="<defaults>", compare=False, metadata={"internal": True})
 
     def joint(self, axis: str) -> JointConfig | None:
@@ -688,6 +737,9 @@ def _build(cls: type[T], raw: Any, source: str, path: str) -> T:
     values: dict[str, Any] = {}
     for name, f in fields.items():
         if name not in raw:
+            if f.metadata.get("required"):
+                where = _where(source, f"{path}.{name}" if path else name)
+                raise InputError(f"{where}: missing (a [{path}] table needs it)")
             continue
         key_path = f"{path}.{name}" if path else name
         values[name] = _value(hints[name], raw[name], source, key_path, f)
@@ -698,6 +750,9 @@ def _value(tp: Any, value: Any, source: str, path: str, f: dataclasses.Field[Any
     where = _where(source, path)
     origin = get_origin(tp)
     if origin is types.UnionType or origin is typing.Union:
+        present = [a for a in get_args(tp) if a is not type(None)]
+        if len(present) == 1 and dataclasses.is_dataclass(present[0]):  # an optional table
+            return _value(present[0], value, source, path, f)
         raise TypeError(f"unsupported config type at {path}")
     if dataclasses.is_dataclass(tp) and isinstance(tp, type):
         return _build(tp, value, source, path)
@@ -853,6 +908,8 @@ def dump_config(cfg: Config) -> str:
         if f.metadata.get("internal"):
             continue
         value = getattr(cfg, f.name)
+        if value is None:  # an optional table that is absent
+            continue
         if dataclasses.is_dataclass(value):
             emit_table(f"[{f.name}]", value)
         elif f.name == "joints":
@@ -913,13 +970,14 @@ def reference_markdown() -> str:
             meta = f.metadata
             value = getattr(obj, f.name)
             shown = f"{value:#o}" if f.name == "mode" and isinstance(value, int) else _toml_value(value)
+            shown = "required" if meta.get("required") else f"`{shown}`"
             lo, hi, unit = meta.get("lo"), meta.get("hi"), meta.get("unit") or ""
             rng = ""
             if lo is not None and hi is not None:
                 rng = f"{'(' if meta.get('lo_open') else '['}{num(lo)}, {num(hi)}]"
             rng = " ".join(x for x in (rng, unit) if x)
             out.append(
-                f"| `{f.name}` | {_type_name(hints[f.name])} | `{shown}` | {rng} | {meta.get('doc', '')} |"
+                f"| `{f.name}` | {_type_name(hints[f.name])} | {shown} | {rng} | {meta.get('doc', '')} |"
             )
         out.append("")
 
@@ -939,5 +997,12 @@ def reference_markdown() -> str:
                 "[presets.NAME]",
                 PresetConfig(),
                 "Named poses for `recall:NAME` and `bridge ctl preset NAME`.",
+            )
+        elif f.name == "site":
+            table(
+                "[site]",
+                SiteConfig(),
+                "Optional: without it the rig's position is unknown (`look --geo` and `track` are refused). "
+                "Given, it needs `lat_deg` and `lon_deg`; see docs/look-at.md.",
             )
     return "\n".join(out)
