@@ -8,6 +8,8 @@ import math
 from collections.abc import Sequence
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from bridge.errors import InputError
 from bridge.pointing import MotionLimits, PanTiltLimits, Pose, joint_keyframes, plan_pass
@@ -199,3 +201,33 @@ def test_bad_samples_are_refused() -> None:
 
 def test_constants() -> None:
     assert (math.pi / 2, R(2.0)) == (SWING, KEYHOLE_TOLERANCE)
+
+
+@given(
+    st.floats(0.0, 20.0),
+    st.floats(0.0, 360.0),
+    st.floats(0.3, 3.0),
+    st.floats(-400.0, 100.0),
+    st.floats(30.0, 700.0),
+    st.floats(-60.0, 10.0),
+    st.floats(80.0, 180.0),
+    st.floats(0.0, 1.0),
+)
+@settings(max_examples=40)
+def test_every_planned_pose_is_within_the_limits_and_on_target(
+    miss: float, aos: float, rate: float, p0: float, width: float, t0: float, t1: float, f: float
+) -> None:
+    samples = great_circle_pass(miss, aos_az_deg=aos, rate_deg_s=rate, step_s=2.0)
+    limits = PanTiltLimits.from_degrees(p0, p0 + width, t0, t1)
+    current = Pose(R(p0 + f * width), 0.0)
+    plan = plan_pass(samples, current=current, limits=limits, motion=FAST)
+    errors = pointing_errors(plan.poses, samples)
+    for p, e in zip(plan.poses, errors, strict=True):
+        assert p.error == pytest.approx(e, abs=1e-9)
+        if p.kind == "unreachable":
+            assert p.unreachable is not None
+            continue
+        assert limits.contains(p.pan, p.tilt)
+        assert e <= (KEYHOLE_TOLERANCE + 1e-9 if p.kind == "keyhole" else 1e-9)
+        if p.kind != "keyhole" and abs(p.tilt - math.pi / 2) > 1e-6:
+            assert (p.kind == "flipped") == (p.tilt > math.pi / 2)
