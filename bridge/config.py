@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import ipaddress
 import math
 import os
 import tomllib
@@ -31,22 +32,27 @@ from bridge.errors import InputError
 __all__ = [
     "ACTIONS",
     "MODELS",
+    "AllowList",
     "BusConfig",
     "Config",
     "InputConfig",
     "JointConfig",
     "MappingConfig",
+    "MavlinkConfig",
     "MotionConfig",
     "PolicyConfig",
     "PresetConfig",
     "RemoteConfig",
+    "RotatorConfig",
     "SocketConfig",
+    "ViscaConfig",
     "WebConfig",
     "default_config_path",
     "dump_config",
     "key_expr_problem",
     "load_config",
     "parse_action",
+    "parse_allow",
     "parse_bind",
     "parse_config",
 ]
@@ -531,6 +537,134 @@ class WebConfig:
     max_clients: int = _f(8, "pages connected at once; more are refused", lo=1, hi=256)
 
 
+# --- protocol servers: VISCA over IP, rotctld, MAVLink ------------------------------------------------
+
+#: Who may talk to a protocol server that has no authentication of its own: loopback only.
+LOOPBACK_ONLY = ["127.0.0.0/8", "::1/128"]
+
+IPNetwork = ipaddress.IPv4Network | ipaddress.IPv6Network
+
+
+@dataclass(frozen=True)
+class AllowList:
+    """Source networks a server takes packets from (:func:`parse_allow`)."""
+
+    networks: tuple[IPNetwork, ...]
+
+    def permits(self, address: str) -> bool:
+        """Whether the source ``address`` (an IPv4 or IPv6 address as a socket reports it; an IPv4
+        address mapped into IPv6, ``::ffff:a.b.c.d``, counts as the IPv4 one; a zone ``%eth0`` is
+        ignored) lies in one of the networks. An address that is not one is not permitted."""
+        try:
+            ip = ipaddress.ip_address(address.split("%", 1)[0])
+        except ValueError:
+            return False
+        if isinstance(ip, ipaddress.IPv6Address) and ip.ipv4_mapped is not None:
+            ip = ip.ipv4_mapped
+        return any(ip.version == n.version and ip in n for n in self.networks)
+
+
+def parse_allow(entries: Sequence[str]) -> AllowList:
+    """Networks in CIDR notation (``192.168.1.0/24``, ``fd00::/8``) or single addresses
+    (``10.0.0.5``: a /32), as an :class:`AllowList`. ``ValueError`` names the entry: not an address or
+    network, host bits set (``192.168.1.5/24``: give ``192.168.1.0/24``), or an empty list."""
+    if not entries:
+        raise ValueError('empty: nobody could connect (give networks, e.g. ["127.0.0.0/8"])')
+    networks: list[IPNetwork] = []
+    for i, entry in enumerate(entries):
+        if not isinstance(entry, str) or entry != entry.strip() or not entry:
+            raise ValueError(f"[{i}]: {entry!r} is not an address or a network")
+        try:
+            networks.append(ipaddress.ip_network(entry))
+        except ValueError as exc:
+            try:
+                loose = ipaddress.ip_network(entry, strict=False)
+            except ValueError:
+                raise ValueError(f"[{i}]: {entry!r} is not an address or a network (CIDR)") from None
+            raise ValueError(f"[{i}]: {entry!r} has host bits set (did you mean {str(loose)!r}?)") from exc
+    return AllowList(tuple(networks))
+
+
+@dataclass(frozen=True)
+class ViscaConfig:
+    """``[visca]``: the VISCA over IP server (``docs/visca.md``); off unless ``bind`` or ``--visca``."""
+
+    bind: str = _f(
+        "",
+        "[HOST:]PORT (UDP) the VISCA server listens on (a bare port: 127.0.0.1; usual 52381); empty: off",
+        check=_check_bind,
+    )
+    allow: list[str] = _f(
+        LOOPBACK_ONLY,
+        "source networks (CIDR) whose packets are read; all others are dropped unread",
+    )
+    pan_units_per_deg: float = _f(
+        14.4,
+        "VISCA pan position units per degree (Sony EVI-D100, PTZOptics: 14.4)",
+        lo=0.0,
+        hi=10000.0,
+        lo_open=True,
+    )
+    tilt_units_per_deg: float = _f(
+        14.4, "VISCA tilt position units per degree", lo=0.0, hi=10000.0, lo_open=True
+    )
+    pan_positive: Literal["right", "left"] = _f(
+        "right", "the way a positive VISCA pan turns: right (Sony) or left"
+    )
+    drive_speed_deg_s: float = _f(
+        60.0,
+        "angular speed at VISCA speed 18h (lower speeds in proportion)",
+        unit="deg/s",
+        lo=0.0,
+        hi=100000.0,
+        lo_open=True,
+    )
+
+
+@dataclass(frozen=True)
+class RotatorConfig:
+    """``[rotator]``: the rotctld server, hamlib's NET rotator protocol (``docs/rotctld.md``); off
+    unless ``bind`` or ``--rotctld``."""
+
+    bind: str = _f(
+        "",
+        "[HOST:]PORT (TCP) the rotctld server listens on (a bare port: 127.0.0.1; usual 4533); empty: off",
+        check=_check_bind,
+    )
+    allow: list[str] = _f(
+        LOOPBACK_ONLY,
+        "source networks (CIDR) that may connect; all others are closed unread",
+    )
+    move_speed_deg_s: float = _f(
+        30.0, "angular speed of rotctld's M at speed 100", unit="deg/s", lo=0.0, hi=100000.0, lo_open=True
+    )
+
+
+def _check_signing_key_file(path: str) -> str | None:
+    if path and (path != path.strip() or "\n" in path):
+        return f"{path!r} is not a file path"
+    return None
+
+
+@dataclass(frozen=True)
+class MavlinkConfig:
+    """``[mavlink]``: the MAVLink Gimbal Protocol v2 server (``docs/mavlink.md``); on with
+    ``bridge run --mavlink URL``."""
+
+    system_id: int = _f(1, "MAVLink system id of the rig", lo=1, hi=255)
+    component_id: int = _f(154, "MAVLink component id of the rig (154: MAV_COMP_ID_GIMBAL)", lo=1, hi=255)
+    heartbeat_hz: float = _f(1.0, "HEARTBEAT rate", unit="Hz", lo=0.1, hi=50.0)
+    attitude_status_hz: float = _f(10.0, "GIMBAL_DEVICE_ATTITUDE_STATUS rate", unit="Hz", lo=0.1, hi=200.0)
+    manager_status_hz: float = _f(5.0, "GIMBAL_MANAGER_STATUS rate", unit="Hz", lo=0.1, hi=50.0)
+    signing_key_file: str = _f(
+        "",
+        "MAVLink 2 signing: file with the passphrase (key = its SHA-256, as MAVProxy's `signing setup`); "
+        "empty: unsigned",
+        check=_check_signing_key_file,
+    )
+    accept_unsigned: bool = _f(False, "with signing on: still take unsigned messages (a migration aid)")
+
+
 @dataclass(frozen=True)
 class Config:
     """The whole file. ``source`` is where it came from (``<defaults>`` when built in)."""
@@ -554,6 +688,9 @@ class Config:
     socket: SocketConfig = _f(SocketConfig(), "control and telemetry socket")
     web: WebConfig = _f(WebConfig(), "the web console")
     remote: RemoteConfig = _f(RemoteConfig(), "remote operation over Zenoh")
+    visca: ViscaConfig = _f(ViscaConfig(), "the VISCA over IP server")
+    rotator: RotatorConfig = _f(RotatorConfig(), "the rotctld server")
+    mavlink: MavlinkConfig = _f(MavlinkConfig(), "the MAVLink gimbal server")
     source: str = field(default="<defaults>", compare=False, metadata={"internal": True})
 
     def joint(self, axis: str) -> JointConfig | None:
@@ -830,6 +967,12 @@ def _check_whole(cfg: Config, source: str) -> None:
         problem = _check_endpoints(getattr(cfg.remote, name))
         if problem:
             raise InputError(f"{source}: remote.{name}{problem}")
+    for table, allow in (("visca", cfg.visca.allow), ("rotator", cfg.rotator.allow)):
+        try:
+            parse_allow(allow)
+        except ValueError as exc:
+            text = str(exc)
+            raise InputError(f"{source}: {table}.allow{'' if text.startswith('[') else ': '}{text}") from None
 
 
 # --- writing --------------------------------------------------------------------------------------------
