@@ -69,7 +69,8 @@ def record(data: bytes) -> bytes:
 def main() -> None:
     version = subprocess.run(["rotctld", "--version"], capture_output=True, text=True).stdout.splitlines()[0]
     vectors = [{"sent": s.decode("latin-1"), "answer": record(s).decode("latin-1")} for s in SESSIONS]
-    json.dump({"source": f"{version}, rotctld -m 1 (dummy rotator)", "vectors": vectors}, sys.stdout, indent=1)
+    source = f"{version}, rotctld -m 1 (dummy rotator)"
+    json.dump({"source": source, "vectors": vectors}, sys.stdout, indent=1)
     sys.stdout.write("\n")
 
 

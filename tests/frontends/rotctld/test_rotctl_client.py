@@ -24,7 +24,9 @@ from bridge.frontends.rotctld.rotator import RotatorRig, handle
 from bridge.frontends.steering import Goto, Home, Limits, Pose, Rate, Steering, Stop
 
 ROTCTL = shutil.which("rotctl")
-pytestmark = pytest.mark.skipif(ROTCTL is None, reason="needs hamlib's rotctl (apt-get install libhamlib-utils)")
+pytestmark = pytest.mark.skipif(
+    ROTCTL is None, reason="needs hamlib's rotctl (apt-get install libhamlib-utils)"
+)
 
 RIG = RotatorRig(Limits.from_degrees((-170.0, 170.0), (-60.0, 85.0)), north_pan=math.radians(20.0))
 
@@ -35,6 +37,7 @@ class Server:
     sessions: list[bytes] = field(default_factory=list)
     steering: list[Steering] = field(default_factory=list)
     pose: Pose = field(default_factory=lambda: Pose(0.0, 0.0, math.radians(-10.0), math.radians(5.0)))
+    closed: threading.Semaphore = field(default_factory=lambda: threading.Semaphore(0))
 
 
 def _serve(sock: socket.socket, server: Server) -> None:
@@ -62,6 +65,7 @@ def _serve(sock: socket.socket, server: Server) -> None:
                                                   present_pan=p.pan, present_tilt=p.tilt)  # fmt: skip
                     conn.sendall(h.reply())
             server.sessions.append(got)
+        server.closed.release()
 
 
 @pytest.fixture
@@ -80,10 +84,12 @@ def server() -> Iterator[Server]:
 
 def rotctl(server: Server, *args: str) -> subprocess.CompletedProcess[str]:
     assert ROTCTL is not None
-    return subprocess.run(
+    done = subprocess.run(
         [ROTCTL, "-m", "2", "-r", f"127.0.0.1:{server.port}", *args],
         capture_output=True, text=True, timeout=20, check=False,
     )  # fmt: skip
+    assert server.closed.acquire(timeout=10), "the server did not see the session end"
+    return done
 
 
 def test_rotctl_sets_and_reads_the_position(server: Server) -> None:

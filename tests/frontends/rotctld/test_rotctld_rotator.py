@@ -47,7 +47,8 @@ def test_set_pos_picks_the_reachable_pan_nearest_the_current_target() -> None:
     assert pan_for_azimuth(-90.0, 0.0, LIMITS, 0.0) == pytest.approx(R(90.0))
     assert pan_for_azimuth(185.0, 0.0, LIMITS, 0.0) is None  # pan -185 / +175: both beyond 170
     at_limit = pan_for_azimuth(190.0, 0.0, LIMITS, 0.0)  # exactly at the limit: not refused
-    assert at_limit is not None and at_limit == pytest.approx(R(170.0), abs=1e-15) and at_limit <= LIMITS.pan_max
+    assert at_limit is not None and at_limit <= LIMITS.pan_max
+    assert at_limit == pytest.approx(R(170.0), abs=1e-15)
     wide = Limits.from_degrees((-270.0, 270.0), (-60.0, 85.0))
     assert pan_for_azimuth(100.0, 0.0, wide, R(200.0)) == pytest.approx(R(260.0))
     assert pan_for_azimuth(100.0, 0.0, wide, R(-50.0)) == pytest.approx(R(-100.0))
@@ -98,7 +99,8 @@ def test_P_refuses_what_it_cannot_reach_and_moves_nothing(text: str) -> None:
 def test_p_reports_where_the_servos_are() -> None:
     assert handle(req("p\n"), RIG, POSE).reply() == b"30.00\n12.50\n"
     north = RotatorRig(LIMITS, north_pan=R(-40.0))
-    assert handle(req("+p\n"), north, POSE).reply() == b"get_pos:\nAzimuth: 350.00\nElevation: 12.50\nRPRT 0\n"
+    ext = b"get_pos:\nAzimuth: 350.00\nElevation: 12.50\nRPRT 0\n"
+    assert handle(req("+p\n"), north, POSE).reply() == ext
     assert handle(req("p\n"), RIG, None).reply() == b"RPRT -6\n"
 
 
