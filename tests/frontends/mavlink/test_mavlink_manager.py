@@ -388,3 +388,45 @@ def test_any_command_is_answered_and_never_leaves_the_limits(
         assert LIMITS.admits(r.steer.pan, r.steer.tilt)
     if isinstance(r.steer, Rate):
         assert math.isfinite(r.steer.pan) and math.isfinite(r.steer.tilt)
+
+
+def test_the_signing_key_is_mavproxys() -> None:
+    from bridge.frontends.mavlink.signing import signing_key, signing_key_from_file_text
+
+    # MAVProxy's `signing setup PASSPHRASE`: hashlib.sha256(passphrase.encode()).digest()
+    assert signing_key("correct horse").hex() == (
+        "4104d36f8da2c254349f85836793ebe029e0c957063a34c91c2e9203187b5631"
+    )
+    assert signing_key_from_file_text("correct horse\n", "key.txt") == signing_key("correct horse")
+    for bad in ("", "\n", "a\nb\n"):
+        with pytest.raises(InputError, match=r"^key\.txt: "):
+            signing_key_from_file_text(bad, "key.txt")
+    # pymavlink signs and checks with it
+    sender = c.MAVLink(None, srcSystem=255, srcComponent=190)
+    sender.signing.secret_key = signing_key("correct horse")
+    sender.signing.sign_outgoing = True
+    sender.signing.link_id = 1
+    data = c.MAVLink_command_long_message(1, 154, 512, 0, 281, 0, 0, 0, 0, 0, 0).pack(sender)
+    receiver = c.MAVLink(None)
+    receiver.signing.secret_key = signing_key("correct horse")
+    assert receiver.parse_char(bytearray(data)).get_type() == "COMMAND_LONG"
+    stranger = c.MAVLink(None)
+    stranger.signing.secret_key = signing_key("wrong")
+    stranger.robust_parsing = True
+    assert stranger.parse_char(bytearray(data)).get_type() == "BAD_DATA"
+
+
+@given(
+    st.lists(st.floats(allow_nan=True, allow_infinity=True, width=32), min_size=8, max_size=8),
+    st.integers(0, 2**32 - 1),
+    st.integers(0, 255),
+)
+def test_any_setpoint_message_is_handled_within_the_limits(v: list[float], flags: int, dev: int) -> None:
+    g = manager()
+    for msg in (set_pitchyaw(*v[:4], flags=flags, dev=dev), set_attitude(v[:4], v[4], v[5], flags=flags)):
+        r = g.handle(msg, POSE, 0)
+        assert r.messages() == []
+        if isinstance(r.steer, Goto):
+            assert LIMITS.admits(r.steer.pan, r.steer.tilt)
+        if isinstance(r.steer, Rate):
+            assert math.isfinite(r.steer.pan) and math.isfinite(r.steer.tilt)
