@@ -137,15 +137,20 @@ CONFIG_CASES = {
     "joint_name_twice.toml": "joints[2].name: 'pan' is already used by joints[0]",
     "joint_unknown_key.toml": "joints[0].speed: unknown key",
     "joints_not_array.toml": "joints: expected an array, got 3",
+    "mavlink_system_id.toml": "mavlink.system_id: 0 is below the minimum 1",
     "not_utf8.toml": "not UTF-8 text (byte 60)",
     "policy.toml": "policy.shutdown: the string 'explode' is not one of hold, torque_off",
     "preset_key.toml": "presets.a.zoom: unknown key",
     "remote_wildcard.toml": "remote.key: 'rig/*' has a wildcard; a rig's key names one rig",
+    "rotator_allow_empty.toml": (
+        'rotator.allow: empty: nobody could connect (give networks, e.g. ["127.0.0.0/8"])'
+    ),
     "shutdown_bit.toml": "joints[0].shutdown[1]: unknown hardware error 'meltdown'",
     "socket_mode_string.toml": "socket.mode: expected an integer, got the string '0660'",
     "table_device.toml": "input.device: expected a string, got a table",
     "table_twice.toml": "not valid TOML: Cannot declare ('bus',) twice (at line 4, column 5)",
     "web_bind.toml": "web.bind: '0.0.0.0:99999': the port must be a number from 0 to 65535, got '99999'",
+    "visca_allow.toml": "visca.allow[0]: '192.168.1.5/24' has host bits set (did you mean '192.168.1.0/24'?)",
     "wheel_action.toml": "wheel.up: unknown action 'zoom'",
     "zero_tick_limit.toml": "joints[0].max_deg: 170 deg is tick 4982 with zero_tick 3048, outside 0..4095",
 }
