@@ -26,7 +26,7 @@ SECONDS = 2
 def test_every_harness_is_run() -> None:
     assert HARNESSES == [
         "config", "decode", "descriptor", "descriptor_file", "keyframes", "messages", "recording",
-        "sim_bus", "sim_parser", "status",
+        "rotctld", "sim_bus", "sim_parser", "status", "visca",
     ]  # fmt: skip
 
 
