@@ -11,11 +11,14 @@ A selector is parsed from one string (``--device``, the config file):
 ``name:slimblade``          product string, substring, case-insensitive (a bare word that is
                             none of the other forms is a name too)
 ``usage:mouse``, ``mouse``  the top-level collection's usage: ``mouse`` = page 0x01 usage 0x02,
-``usage:0x01:0x02``         ``pointer`` = 0x01:0x01; or ``PAGE:USAGE`` (``0x`` hex or decimal)
+``usage:0x01:0x02``         ``pointer`` = 0x01:0x01, ``multi-axis`` = 0x01:0x08 (3Dconnexion
+                            SpaceMouse), ``joystick`` = 0x01:0x04, ``gamepad`` = 0x01:0x05; or
+                            ``PAGE:USAGE`` (``0x`` hex or decimal)
 ==========================  =====================================================================
 
 hidraw's enumerate lists one entry per top-level collection, several sharing one path; selection
-returns one :class:`DeviceInfo` per path, keeping the pointer collection's entry where there is one.
+returns one :class:`DeviceInfo` per path, keeping the pointer collection's entry where there is one,
+else a multi-axis, joystick or game pad collection's.
 """
 
 from __future__ import annotations
@@ -26,10 +29,14 @@ from dataclasses import dataclass
 from typing import Any
 
 from bridge.errors import InputError
+from bridge.hid.kind import DeviceKind, kind_of_usage
 
 USAGE_PAGE_GENERIC_DESKTOP = 0x01
 USAGE_POINTER = 0x01
 USAGE_MOUSE = 0x02
+USAGE_JOYSTICK = 0x04
+USAGE_GAMEPAD = 0x05
+USAGE_MULTI_AXIS = 0x08
 
 #: hidapi's ``hid_bus_type`` (the ``bus_type`` of enumerate), and the Linux ``BUS_*`` number of each.
 HIDAPI_BUS_USB = 1
@@ -39,6 +46,9 @@ LINUX_BUS_OF_HIDAPI = {HIDAPI_BUS_USB: 0x03, HIDAPI_BUS_BLUETOOTH: 0x05, 3: 0x18
 _USAGE_NAMES: dict[str, tuple[int, int]] = {
     "mouse": (USAGE_PAGE_GENERIC_DESKTOP, USAGE_MOUSE),
     "pointer": (USAGE_PAGE_GENERIC_DESKTOP, USAGE_POINTER),
+    "multi-axis": (USAGE_PAGE_GENERIC_DESKTOP, USAGE_MULTI_AXIS),
+    "joystick": (USAGE_PAGE_GENERIC_DESKTOP, USAGE_JOYSTICK),
+    "gamepad": (USAGE_PAGE_GENERIC_DESKTOP, USAGE_GAMEPAD),
 }
 
 _HEX_ID = re.compile(r"[0-9a-fA-F]{1,4}")
@@ -85,6 +95,18 @@ class DeviceInfo:
     def is_pointer(self) -> bool:
         """The collection is a mouse or pointer (Generic Desktop 0x01:0x02 or 0x01:0x01)."""
         return self.usage_page == USAGE_PAGE_GENERIC_DESKTOP and self.usage in (USAGE_MOUSE, USAGE_POINTER)
+
+    @property
+    def kind(self) -> DeviceKind | None:
+        """``pointer``, ``multi-axis``, ``joystick`` or ``gamepad`` by the collection's usage; ``None`` for
+        any other collection (keyboard, consumer control, vendor)."""
+        return kind_of_usage(self.usage_page, self.usage)
+
+    @property
+    def preference(self) -> int:
+        """Which of a path's collections to keep: 0 pointer, 1 multi-axis/joystick/game pad, 2 other."""
+        kind = self.kind
+        return 2 if kind is None else 0 if kind is DeviceKind.POINTER else 1
 
     def describe(self) -> str:
         name = " ".join(s for s in (self.manufacturer, self.product) if s) or "(no name)"
@@ -206,8 +228,8 @@ def _parse_usage(text: str, body: str) -> UsageSelector:
         return UsageSelector(*named)
     parts = body.split(":")
     if len(parts) != 2:
-        names = ", ".join(sorted(_USAGE_NAMES))
-        raise _fail(text, f"usage must be {names} or PAGE:USAGE (e.g. 0x01:0x02)")
+        names = ", ".join(_USAGE_NAMES)
+        raise _fail(text, f"usage must be {names} or PAGE:USAGE (e.g. 0x01:0x08)")
     return UsageSelector(_usage_number(text, parts[0], "usage page"), _usage_number(text, parts[1], "usage"))
 
 
@@ -263,13 +285,14 @@ def select_devices(devices: Iterable[DeviceInfo], selector: Selector) -> list[De
     """The devices the selector matches, one per path, in enumeration order.
 
     A path listed several times (one entry per top-level collection) is kept once: the pointer
-    collection's entry where one matches, otherwise the first matching entry.
+    collection's entry where one matches, else a multi-axis, joystick or game pad collection's,
+    otherwise the first matching entry.
     """
     chosen: dict[bytes, DeviceInfo] = {}
     for dev in devices:
         if not selector.matches(dev):
             continue
         have = chosen.get(dev.path)
-        if have is None or (dev.is_pointer and not have.is_pointer):
+        if have is None or dev.preference < have.preference:
             chosen[dev.path] = dev
     return list(chosen.values())

@@ -1,4 +1,4 @@
-"""The HID input source: a pointer device read through hidapi's Linux ``hidraw`` backend.
+"""The HID input source: a pointing device read through hidapi's Linux ``hidraw`` backend.
 
 The daemon loop talks to an :class:`InputSource`:
 
@@ -12,10 +12,17 @@ The daemon loop talks to an :class:`InputSource`:
   release between two ticks) is not lost;
 - ``close()``.
 
+Kinds: a mouse or pointer collection delivers summed relative motion (``dx``, ``dy``, ``wheel``,
+``hwheel``) and decoded :class:`PointerEvent` s; a multi-axis controller (SpaceMouse), joystick or game
+pad (:class:`~bridge.hid.kind.DeviceKind`) delivers its absolute-axis state instead: ``axes``, the
+deflection of every axis after the batch (a report changes only the axes it carries; an axis keeps its
+last value until a report carries it again), the ``hat`` direction, and the buttons as for a pointer.
+
 Unplug: a read error closes the device and the batch says ``lost``; ``drain()`` then rescans (by the
 selector, never the old path: the hidraw node number changes on replug) with exponential backoff on
 the injected clock, reopens, and the batch that brings it back says ``resumed``. Buttons held when the
-device went away are reported released.
+device went away are reported released, and an axis device's axes are centred (``axes`` all 0.0, the
+hat centred) in the batch that says ``lost``.
 
 Permissions: a node that exists but cannot be opened raises :class:`HidPermissionError`, whose
 message names the node and gives the udev rule that fixes it.
@@ -35,9 +42,14 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 from bridge.clock import Clock, SystemClock
+from bridge.hid.axes import HAT_CENTRED
+from bridge.hid.axis_decode import AxisEvent, AxisState, OutsideCollectionError, decode_axes
+from bridge.hid.axis_layout import AxisLayout
 from bridge.hid.decode import NotPointerReportError, PointerEvent, ReportError, decode
 from bridge.hid.descriptor import DescriptorError
-from bridge.hid.layout import PointerLayout, parse_pointer_layout
+from bridge.hid.input_layout import InputLayout, parse_input_layout
+from bridge.hid.kind import DeviceKind
+from bridge.hid.layout import PointerLayout
 from bridge.hid.select import DEFAULT_SELECTOR, DeviceInfo, Selector, devices_from_enumerate, select_devices
 from bridge.hid.udev import permission_hint
 
@@ -117,9 +129,18 @@ class InputBatch:
     have a bit for every button that went down/up at least once during the batch (a click inside one
     batch sets both). ``lost``: the device went away during this batch; ``resumed``: it came back.
     ``connected`` is the state at the end of the batch. ``t_first``/``t_last``: read times of the first
-    and last pointer report (``None`` when there was none). ``events``: each decoded pointer report,
+    and last decoded report (``None`` when there was none). ``events``: each decoded pointer report,
     ``event_times`` its read time. ``raw``: every report read (pointer or not), when the source
     keeps them (``keep_raw=True``), for recording.
+
+    Axis devices (``kind`` multi-axis, joystick or gamepad; ``dx``/``dy``/``wheel``/``hwheel`` stay 0
+    and ``events`` empty): ``axes`` is the deflection, in [-1, 1] with raw HID signs, of every axis of
+    the device after the batch, by name (``x`` ``y`` ``z`` ``rx`` ``ry`` ``rz`` ``slider`` ...; see
+    :mod:`bridge.hid.axis_layout`), a new dict each batch; all 0.0 in the batch that says ``lost`` and
+    while disconnected. ``None`` for a pointer device. ``hat``: the hat direction after the batch (0
+    centred, 1 up, 2 up-right, ... 8 up-left; ``None`` without a hat); ``hat_changes``: every direction
+    the hat took during the batch, in order (a tap inside one batch is seen). ``axis_events``: each
+    decoded report with the axes it carried, ``axis_event_times`` their read times.
     """
 
     dx: int = 0
@@ -139,6 +160,12 @@ class InputBatch:
     events: tuple[PointerEvent, ...] = ()
     event_times: tuple[float, ...] = ()
     raw: tuple[TimedReport, ...] = ()
+    kind: DeviceKind | None = None
+    axes: dict[str, float] | None = None
+    hat: int | None = None
+    hat_changes: tuple[int, ...] = ()
+    axis_events: tuple[AxisEvent, ...] = ()
+    axis_event_times: tuple[float, ...] = ()
 
     @property
     def moved(self) -> bool:
@@ -194,8 +221,9 @@ def _default_exists(path: bytes) -> bool:
 class _Accumulator:
     """Sums one batch."""
 
-    __slots__ = ("buttons", "dx", "dy", "event_times", "events", "hwheel", "ignored", "pressed", "released",
-                 "reports", "t_first", "t_last", "wheel")  # fmt: skip
+    __slots__ = ("axis_event_times", "axis_events", "buttons", "dx", "dy", "event_times", "events",
+                 "hat_changes", "hwheel", "ignored", "pressed", "released", "reports", "t_first", "t_last",
+                 "wheel")  # fmt: skip
 
     def __init__(self, buttons: int) -> None:
         self.dx = self.dy = self.wheel = self.hwheel = 0
@@ -206,6 +234,9 @@ class _Accumulator:
         self.t_last: float | None = None
         self.events: list[PointerEvent] = []
         self.event_times: list[float] = []
+        self.axis_events: list[AxisEvent] = []
+        self.axis_event_times: list[float] = []
+        self.hat_changes: list[int] = []
 
     def add(self, ev: PointerEvent, t: float, button_mask: int = -1) -> None:
         """Add one event; only the buttons in ``button_mask`` (those its report carries) change."""
@@ -213,18 +244,31 @@ class _Accumulator:
         self.dy += ev.dy
         self.wheel += ev.wheel
         self.hwheel += ev.hwheel
-        new = (self.buttons & ~button_mask) | (ev.buttons & button_mask)
+        self._buttons(ev.buttons, button_mask)
+        self._count(t)
+        self.events.append(ev)
+        self.event_times.append(t)
+
+    def add_axes(self, ev: AxisEvent, t: float) -> None:
+        """Add one axis-device event (its buttons, count and time; the axis state is the source's)."""
+        self._buttons(ev.buttons, ev.button_mask)
+        self._count(t)
+        self.axis_events.append(ev)
+        self.axis_event_times.append(t)
+
+    def _buttons(self, buttons: int, button_mask: int) -> None:
+        new = (self.buttons & ~button_mask) | (buttons & button_mask)
         changed = new ^ self.buttons
         if changed:
             self.pressed |= changed & new
             self.released |= changed & self.buttons
             self.buttons = new
+
+    def _count(self, t: float) -> None:
         self.reports += 1
         if self.t_first is None:
             self.t_first = t
         self.t_last = t
-        self.events.append(ev)
-        self.event_times.append(t)
 
     def release_all(self) -> None:
         self.released |= self.buttons
@@ -243,7 +287,7 @@ class HidrawSource:
         backoff: Backoff | None = None,
         access: Callable[[bytes], bool] | None = None,
         exists: Callable[[bytes], bool] | None = None,
-        layout_for: Callable[[bytes, DeviceInfo], PointerLayout] | None = None,
+        layout_for: Callable[[bytes, DeviceInfo], InputLayout] | None = None,
         keep_raw: bool = False,
         stream_reads: bool | None = None,
     ) -> None:
@@ -264,6 +308,8 @@ class HidrawSource:
         self._dev: HidDevice | None = None
         self._info: DeviceInfo | None = None
         self._layout: PointerLayout | None = None
+        self._axis_layout: AxisLayout | None = None
+        self._axis_state: AxisState | None = None
         self._descriptor: bytes = b""
         self._buttons = 0
         self._pending: list[TimedReport] = []
@@ -289,7 +335,31 @@ class HidrawSource:
 
     @property
     def layout(self) -> PointerLayout | None:
+        """The pointer layout of the device last opened (``None`` for an axis device)."""
         return self._layout
+
+    @property
+    def axis_layout(self) -> AxisLayout | None:
+        """The axis layout of the device last opened (``None`` for a pointer device)."""
+        return self._axis_layout
+
+    @property
+    def kind(self) -> DeviceKind | None:
+        """The kind of the device last opened (``None`` before one was)."""
+        if self._axis_layout is not None:
+            return self._axis_layout.kind
+        return DeviceKind.POINTER if self._layout is not None else None
+
+    @property
+    def axes(self) -> dict[str, float] | None:
+        """The axis state now (deflections by axis name), as the last batch left it; ``None`` for a pointer
+        device. A device that reports only on change (a joystick held still) keeps its last values."""
+        return None if self._axis_state is None else dict(self._axis_state.axes)
+
+    @property
+    def hat(self) -> int | None:
+        """The hat direction now (0 centred ... 8 up-left), ``None`` without a hat or a pointer device."""
+        return None if self._axis_state is None else self._axis_state.hat
 
     @property
     def descriptor(self) -> bytes:
@@ -300,7 +370,7 @@ class HidrawSource:
     def candidates(self) -> list[DeviceInfo]:
         """Devices matching the selector now, pointer collections first."""
         found = select_devices(devices_from_enumerate(self._backend.enumerate()), self.selector)
-        return sorted(found, key=lambda d: not d.is_pointer)
+        return sorted(found, key=lambda d: d.preference)
 
     def _open_device(self, info: DeviceInfo) -> None:
         dev = self._backend.device()
@@ -320,7 +390,11 @@ class HidrawSource:
         except (DescriptorError, ValueError) as exc:
             dev.close()
             raise DeviceOpenError(f"{info.describe()}: {exc}") from None
-        self._dev, self._info, self._layout, self._descriptor = dev, info, layout, descriptor
+        self._dev, self._info, self._descriptor = dev, info, descriptor
+        if isinstance(layout, AxisLayout):
+            self._layout, self._axis_layout, self._axis_state = None, layout, AxisState(layout)
+        else:
+            self._layout, self._axis_layout, self._axis_state = layout, None, None
         self._absolute_last.clear()
         self._backoff.reset()
         log.info("reading %s", info.describe())
@@ -430,7 +504,7 @@ class HidrawSource:
             self._take(rep, acc, raw)
         self._pending.clear()
         if lost:
-            acc.release_all()
+            self._release_all(acc)
         if self._dev is None and self._opened and not lost:
             now = self._clock.monotonic()
             if now >= self._next_scan:
@@ -445,13 +519,14 @@ class HidrawSource:
                 self._drop_device(clock.monotonic(), str(exc))
                 self._lost_pending = False
                 lost = True
-                acc.release_all()
+                self._release_all(acc)
                 break
             if not data:
                 break
             n += 1
             self._take(TimedReport(clock.monotonic(), bytes(data)), acc, raw)
         self._buttons = acc.buttons
+        state = self._axis_state
         return InputBatch(
             dx=acc.dx,
             dy=acc.dy,
@@ -470,9 +545,27 @@ class HidrawSource:
             events=tuple(acc.events),
             event_times=tuple(acc.event_times),
             raw=tuple(raw),
+            kind=self.kind,
+            axes=None if state is None else dict(state.axes),
+            hat=None if state is None else state.hat,
+            hat_changes=tuple(acc.hat_changes),
+            axis_events=tuple(acc.axis_events),
+            axis_event_times=tuple(acc.axis_event_times),
         )
 
+    def _release_all(self, acc: _Accumulator) -> None:
+        """The device went away: every button released; an axis device's axes and hat centred."""
+        acc.release_all()
+        state = self._axis_state
+        if state is not None:
+            if state.hat not in (None, HAT_CENTRED):
+                acc.hat_changes.append(HAT_CENTRED)
+            state.reset()
+
     def _take(self, rep: TimedReport, acc: _Accumulator, raw: list[TimedReport]) -> None:
+        if self._axis_layout is not None:
+            self._take_axes(rep, acc, raw, self._axis_layout)
+            return
         layout = self._layout
         if layout is None:
             return
@@ -503,6 +596,40 @@ class HidrawSource:
                 ev = self._relative(ev, rl.absolute_axes)
             acc.add(ev, rep.t, rl.button_mask)
 
+    def _take_axes(
+        self, rep: TimedReport, acc: _Accumulator, raw: list[TimedReport], layout: AxisLayout
+    ) -> None:
+        state = self._axis_state
+        assert state is not None
+        chunks = split_reports(layout, rep.data) if self._stream_reads else [rep.data]
+        for chunk in chunks:
+            if self._keep_raw:
+                raw.append(TimedReport(rep.t, chunk))
+            try:
+                ev = decode_axes(layout, chunk, pad_short=True)
+            except OutsideCollectionError:
+                acc.ignored += 1
+                continue
+            except ReportError as exc:
+                acc.ignored += 1
+                log.debug("undecodable report %s: %s", chunk.hex(), exc)
+                continue
+            rl = layout.reports[ev.report_id]
+            if len(chunk) != rl.length and ev.report_id not in self._warned_length:
+                self._warned_length.add(ev.report_id)
+                log.warning(
+                    "%s sends %d-byte reports where its descriptor says %d; decoding the described bytes "
+                    "(short reports zero-filled, as Linux does)",
+                    self._info.describe() if self._info else "device",
+                    len(chunk),
+                    rl.length,
+                )
+            hat_before = state.hat
+            state.apply(ev)
+            if state.hat != hat_before and state.hat is not None:
+                acc.hat_changes.append(state.hat)
+            acc.add_axes(ev, rep.t)
+
     def _relative(self, ev: PointerEvent, absolute: tuple[str, ...]) -> PointerEvent:
         """Absolute axes (a tablet-like "mouse") as the change since the previous report: the loop sums
         motion, and summing positions would run away. The first report after an open moves nothing."""
@@ -516,7 +643,7 @@ class HidrawSource:
         )
 
 
-def split_reports(layout: PointerLayout, data: bytes) -> list[bytes]:
+def split_reports(layout: InputLayout, data: bytes) -> list[bytes]:
     """Split one read into reports by the descriptor's report lengths (umockdev only).
 
     Real hidraw returns exactly one report per read. umockdev's scripted device is a byte stream:
@@ -543,5 +670,9 @@ def split_reports(layout: PointerLayout, data: bytes) -> list[bytes]:
     return [data]
 
 
-def _parse_layout(descriptor: bytes, info: DeviceInfo) -> PointerLayout:
-    return parse_pointer_layout(descriptor, vid=info.vendor_id, pid=info.product_id)
+def _parse_layout(descriptor: bytes, info: DeviceInfo) -> InputLayout:
+    """The device's layout by the collection it was selected by: a mouse's pointer layout, or the axis
+    layout of a multi-axis controller, joystick or game pad."""
+    return parse_input_layout(
+        descriptor, vid=info.vendor_id, pid=info.product_id, collection=(info.usage_page, info.usage)
+    )

@@ -3,6 +3,7 @@ from __future__ import annotations
 import pytest
 
 from bridge.errors import InputError
+from bridge.hid.kind import DeviceKind
 from bridge.hid.select import (
     DEFAULT_SELECTOR,
     DeviceInfo,
@@ -54,6 +55,17 @@ def entry(path: str, vid: int, pid: int, page: int = 1, usage: int = 2, **kw: ob
         ("usage:0x01:0x02", UsageSelector(1, 2)),
         ("usage:1:2", UsageSelector(1, 2)),
         ("0xff00:0x01", UsageSelector(0xFF00, 1)),
+        ("usage:multi-axis", UsageSelector(1, 8)),
+        ("usage:Multi-Axis", UsageSelector(1, 8)),
+        ("multi-axis", UsageSelector(1, 8)),
+        ("usage:joystick", UsageSelector(1, 4)),
+        ("joystick", UsageSelector(1, 4)),
+        ("usage:gamepad", UsageSelector(1, 5)),
+        ("gamepad", UsageSelector(1, 5)),
+        ("usage:0x01:0x08", UsageSelector(1, 8)),
+        ("0x01:0x08", UsageSelector(1, 8)),
+        ("046d:c626", VidPidSelector(0x046D, 0xC626)),
+        ("054c:05c4", VidPidSelector(0x054C, 0x05C4)),
     ],
 )
 def test_parse_selector(text: str, expected: object) -> None:
@@ -72,7 +84,12 @@ def test_parse_selector(text: str, expected: object) -> None:
         ("vidpid:046d", "device selector 'vidpid:046d': expected VID:PID (e.g. 046d:c52b)"),
         ("serial:", "device selector 'serial:': nothing after serial:"),
         ("usage:keyboardish", "device selector 'usage:keyboardish': "
-                              "usage must be mouse, pointer or PAGE:USAGE (e.g. 0x01:0x02)"),
+                              "usage must be mouse, pointer, multi-axis, joystick, gamepad or PAGE:USAGE "
+                              "(e.g. 0x01:0x08)"),
+        ("usage:multiaxis", "device selector 'usage:multiaxis': usage must be mouse, pointer, multi-axis, "
+                            "joystick, gamepad or PAGE:USAGE (e.g. 0x01:0x08)"),
+        ("usage:0x01:0x10000", "device selector 'usage:0x01:0x10000': usage '0x10000' is outside 0..0xffff"),
+        ("usage:", "device selector 'usage:': nothing after usage:"),
         ("usage:0x01:zz", "device selector 'usage:0x01:zz': usage 'zz' is not a number (0x01 or 1)"),
         ("usage:0x10000:1", "device selector 'usage:0x10000:1': usage page '0x10000' is outside 0..0xffff"),
     ],
@@ -131,3 +148,44 @@ def test_select_one_per_path_preferring_the_pointer_collection() -> None:
     assert [d.path for d in select_devices(devices, parse_selector("047d:2041:S2"))] == []
     assert [d.path for d in select_devices(devices, parse_selector("/dev/hidraw2"))] == [b"/dev/hidraw2"]
     assert [d.path for d in select_devices(devices, parse_selector("usage:0xff00:1"))] == [b"/dev/hidraw2"]
+
+
+def test_kind_of_each_collection() -> None:
+    kinds = {
+        (1, 2): DeviceKind.POINTER,
+        (1, 1): DeviceKind.POINTER,
+        (1, 8): DeviceKind.MULTI_AXIS,
+        (1, 4): DeviceKind.JOYSTICK,
+        (1, 5): DeviceKind.GAMEPAD,
+        (1, 6): None,
+        (0x0C, 1): None,
+        (0xFF00, 8): None,
+    }
+    for (page, usage), kind in kinds.items():
+        assert DeviceInfo.from_enumerate(entry("/dev/hidraw0", 1, 2, page, usage)).kind is kind
+
+
+def test_select_keeps_a_paths_pointer_then_axis_collection() -> None:
+    # A receiver with a SpaceMouse's multi-axis collection and a mouse on one node, and a game pad whose
+    # node also lists a consumer-control collection before its game pad collection.
+    entries = [
+        entry("/dev/hidraw0", 0x256F, 0xC652, 1, 8),
+        entry("/dev/hidraw0", 0x256F, 0xC652, 1, 2),
+        entry("/dev/hidraw1", 0x054C, 0x05C4, 0x0C, 1),
+        entry("/dev/hidraw1", 0x054C, 0x05C4, 1, 5),
+        entry("/dev/hidraw2", 0x046D, 0xC626, 1, 8, product_string="SpaceNavigator"),
+        entry("/dev/hidraw3", 0x046D, 0xC283, 1, 4, product_string="WingMan Force 3D"),
+    ]
+    devices = [DeviceInfo.from_enumerate(e) for e in entries]
+
+    def pick(text: str) -> list[tuple[str, int, int]]:
+        return [(d.path_str, d.usage_page, d.usage) for d in select_devices(devices, parse_selector(text))]
+
+    assert pick("256f:c652") == [("/dev/hidraw0", 1, 2)]  # the mouse, as before
+    assert pick("usage:multi-axis") == [("/dev/hidraw0", 1, 8), ("/dev/hidraw2", 1, 8)]
+    assert pick("054c:05c4") == [("/dev/hidraw1", 1, 5)]  # the game pad, not the consumer control
+    assert pick("gamepad") == [("/dev/hidraw1", 1, 5)]
+    assert pick("usage:joystick") == [("/dev/hidraw3", 1, 4)]
+    assert pick("usage:0x01:0x08") == pick("multi-axis")
+    assert pick("046d:c626") == [("/dev/hidraw2", 1, 8)]
+    assert pick("name:wingman") == [("/dev/hidraw3", 1, 4)]
