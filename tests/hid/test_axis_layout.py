@@ -283,8 +283,8 @@ def test_random_reports_decode_as_hid_tools_reads_them(name: str, data: st.DataO
         assert ev.hat is None
     expected = 0  # every Button-page control hid-tools reads as non-zero presses its button
     for (orid, usage), fields in oracle.items():
-        pressed = any(int(v) for f in fields for v in f.get_values(list(report)))
-        if orid == rid and usage >> 16 == 0x09 and usage & 0xFFFF and pressed:
+        is_button = orid == rid and usage >> 16 == 0x09 and usage & 0xFFFF
+        if is_button and any(int(v) for f in fields for v in f.get_values(list(report))):
             expected |= 1 << ((usage & 0xFFFF) - 1)
     assert ev.buttons == expected
 
