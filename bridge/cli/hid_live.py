@@ -1,7 +1,9 @@
-"""``bridge hid monitor`` / ``bridge hid record``: live input from a HID pointer device (hidraw).
+"""``bridge hid monitor`` / ``bridge hid record``: live input from a HID pointing device (hidraw).
 
 ``monitor`` prints one line per decoded report until Ctrl-C (or ``--count`` / ``--duration``), plus a
-line when input is lost or resumed. ``record OUT`` writes the device's descriptor and every report,
+line when input is lost or resumed: a pointer's counts, or a multi-axis controller's, joystick's or
+game pad's deflections of the axes the report carries, its hat and buttons.
+``record OUT`` writes the device's descriptor and every report,
 timestamped, in hid-recorder's text format (``R:``, ``N:``, ``I:``, ``E:`` lines), which
 ``firmware-sim trackball build --recording`` and hid-tools' ``hid-replay`` read back.
 """
@@ -40,7 +42,10 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
 
 def _device_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
-        "--device", default=None, help="selector: VID:PID[:SERIAL], serial:S, path:P, name:N, usage:U"
+        "--device",
+        default=None,
+        help="selector: VID:PID[:SERIAL], serial:S, path:P, name:N, usage:U (mouse, multi-axis, joystick, "
+        "gamepad, PAGE:USAGE)",
     )
     p.add_argument("--duration", type=float, default=None, help="stop after S seconds")
     p.add_argument("--count", type=int, default=None, help="stop after N reports")
@@ -72,7 +77,8 @@ def _open_source(args: argparse.Namespace, keep_raw: bool) -> HidrawSource | Non
         print(f"bridge: error: {exc}", file=sys.stderr)
         return None
     assert src.device is not None
-    print(f"reading {src.device.describe()} (Ctrl-C to stop)", file=sys.stderr)
+    kind = f" ({src.kind}: {' '.join(src.axis_layout.axis_names)})" if src.axis_layout is not None else ""
+    print(f"reading {src.device.describe()}{kind} (Ctrl-C to stop)", file=sys.stderr)
     return src
 
 
@@ -113,6 +119,27 @@ def event_text(t: float, ev: Any) -> str:
     )
 
 
+def axis_event_json(t: float, ev: Any) -> str:
+    from bridge.cli.hid_offline import axis_event_dict
+
+    return json.dumps({"t": round(t, 6), **axis_event_dict(ev)})
+
+
+def axis_event_text(t: float, ev: Any) -> str:
+    from bridge.hid.axes import HAT_NAMES
+    from bridge.hid.decode import button_numbers
+
+    rid = "-" if ev.report_id is None else f"0x{ev.report_id:02x}"
+    parts = [f"{t:10.6f}  id={rid}"]
+    if ev.deflections:
+        parts.append(" ".join(f"{name}={d:+.3f}" for name, d in ev.deflections.items()))
+    if ev.hat is not None:
+        parts.append(f"hat={HAT_NAMES[ev.hat]}")
+    if ev.button_mask:
+        parts.append(f"buttons={button_numbers(ev.buttons)}")
+    return "  ".join(parts)
+
+
 def _monitor(args: argparse.Namespace) -> int:
     src = _open_source(args, keep_raw=False)
     if src is None:
@@ -135,6 +162,11 @@ def _monitor(args: argparse.Namespace) -> int:
             n += 1
             if args.count is not None and n >= args.count:
                 break
+        for t, aev in zip(batch.axis_event_times, batch.axis_events, strict=True):
+            if args.count is not None and n >= args.count:
+                break
+            out.write((axis_event_json if args.json else axis_event_text)(t - t0, aev) + "\n")
+            n += 1
         out.flush()
         return n
 

@@ -37,7 +37,7 @@ from .descriptor import (
     parse_descriptor,
 )
 from .kind import COLLECTION_NAMES, KIND_OF_USAGE, DeviceKind
-from .layout import ButtonPlan, LayoutField, _button_plan
+from .layout import ButtonPlan, LayoutField, _button_plan, usage_name
 
 __all__ = [
     "AXIS_NAMES",
@@ -47,6 +47,7 @@ __all__ = [
     "AxisReportLayout",
     "HatField",
     "NoAxisCollectionError",
+    "axis_usage_name",
     "build_axis_layout",
     "parse_axis_layout",
 ]
@@ -71,6 +72,23 @@ AXIS_NAMES: dict[int, str] = {
     (SIMULATION_PAGE << 16) | 0xC8: "steering",
 }
 HAT_SWITCH = (GENERIC_DESKTOP_PAGE << 16) | 0x39
+
+_USAGE_TABLE_NAMES = {
+    "x": "X", "y": "Y", "z": "Z", "rx": "Rx", "ry": "Ry", "rz": "Rz", "slider": "Slider", "dial": "Dial",
+    "wheel": "Wheel", "rudder": "Rudder", "throttle": "Throttle", "accelerator": "Accelerator",
+    "brake": "Brake", "steering": "Steering",
+}  # fmt: skip
+
+
+def axis_usage_name(usage: int) -> str:
+    """The HID Usage Tables name of an axis usage (``Rz``, ``Throttle``, ``Hat Switch``), else as
+    :func:`bridge.hid.layout.usage_name` (``Button 3``, ``0xff000021``)."""
+    if usage in AXIS_NAMES:
+        return _USAGE_TABLE_NAMES[AXIS_NAMES[usage]]
+    if usage == HAT_SWITCH:
+        return "Hat Switch"
+    return usage_name(usage)
+
 
 _NULL_STATE = 0x40  # Input item flag bit 6: values outside the logical range mean "no data"
 

@@ -49,9 +49,10 @@ def fake_machine(monkeypatch: pytest.MonkeyPatch) -> FakeHidBackend:
 def test_devices_text(fake_machine: FakeHidBackend, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["devices"]) == 0
     assert capsys.readouterr().out.splitlines() == [
-        "HID pointer devices:",
-        "  /dev/hidraw0  047d:2041  Kensington SlimBlade Trackball  serial KS1  usage 0x01:0x02  interface 0",
-        "  /dev/hidraw1  046d:c534  Logitech USB Receiver  usage 0x01:0x02  interface 1",
+        "HID pointing devices:",
+        "  /dev/hidraw0  047d:2041  Kensington SlimBlade Trackball  serial KS1  usage 0x01:0x02 pointer  "
+        "interface 0",
+        "  /dev/hidraw1  046d:c534  Logitech USB Receiver  usage 0x01:0x02 pointer  interface 1",
         '    not readable by this user; udev rule: KERNEL=="hidraw*", ATTRS{idVendor}=="046d", '
         'ATTRS{idProduct}=="c534", TAG+="uaccess"',
         "Serial ports:",
@@ -73,7 +74,7 @@ def test_devices_json_and_all(fake_machine: FakeHidBackend, capsys: pytest.Captu
     assert got["hid"][0] == {
         "path": "/dev/hidraw0", "vendor_id": "047d", "product_id": "2041", "manufacturer": "Kensington",
         "product": "SlimBlade Trackball", "serial": "KS1", "usage_page": 1, "usage": 2, "interface": 0,
-        "bus": "usb", "readable": True,
+        "bus": "usb", "readable": True, "kind": "pointer",
     }  # fmt: skip
     assert got["hid"][1]["hint"].startswith('udev rule: KERNEL=="hidraw*", ATTRS{idVendor}=="046d"')
     assert got["serial"] == [
@@ -91,7 +92,7 @@ def test_devices_on_a_machine_with_nothing(
     monkeypatch.setattr(devices_cli, "_comports", list)
     assert main(["devices"]) == 0
     assert capsys.readouterr().out.splitlines() == [
-        "HID pointer devices:",
+        "HID pointing devices:",
         "  (none)",
         "Serial ports:",
         "  (none)",

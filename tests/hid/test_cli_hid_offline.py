@@ -113,7 +113,8 @@ def test_bad_descriptor_file_errors(capsys: pytest.CaptureFixture[str], tmp_path
     assert (code, err) == (
         2,
         f"bridge: error: {keyboard}: no mouse collection (usage page 0x01, usage 0x02) with input controls "
-        "in the descriptor; application collections: 0x00010006\n",
+        "in the descriptor, nor a multi-axis controller (0x08), joystick (0x04) or game pad (0x05) one; "
+        "application collections: 0x00010006\n",
     )
 
     code, _, err = run(capsys, "describe", "--descriptor", str(tmp_path / "missing.txt"))
@@ -177,6 +178,7 @@ def test_describe_json(capsys: pytest.CaptureFixture[str]) -> None:
         "descriptor_size": 113,
         "report_ids": True,
         "application": "0x00010002",
+        "kind": "pointer",
         "reports": [
             {
                 "report_id": 17,
