@@ -2,6 +2,9 @@
 
 ``firmware-sim trackball build --descriptor FILE (--script MOTION.jsonl | --recording REC.hid) --out DIR``
 writes an umockdev testbed (see :mod:`firmware_sim.trackball.umockdev_fixture`);
+``firmware-sim trackball build --scenario spacemouse|gamepad|joystick --out DIR`` writes one for a
+simulated SpaceNavigator, DualShock 4 or change-only joystick playing its scripted motion
+(:mod:`firmware_sim.trackball.scenarios`; ``firmware-sim trackball scenarios`` lists them);
 ``firmware-sim trackball run DIR -- COMMAND ...`` runs COMMAND inside it with ``umockdev-run``, so the real
 hidapi ``hidraw`` module sees the trackball, e.g. ``firmware-sim trackball run DIR -- bridge hid monitor``.
 """
@@ -21,6 +24,7 @@ from firmware_sim.trackball.encoder import ReportEncoder
 from firmware_sim.trackball.motion import load_motion
 from firmware_sim.trackball.recording import load_recording
 from firmware_sim.trackball.scenario import reports_from_motion, reports_from_recording
+from firmware_sim.trackball.scenarios import SCENARIOS
 from firmware_sim.trackball.umockdev_fixture import FixtureDevice, umockdev_run_argv, write_fixture
 
 DEFAULT_VID = 0x1209  # pid.codes test vendor
@@ -46,6 +50,11 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
     src = b.add_mutually_exclusive_group(required=True)
     src.add_argument("--script", type=Path, help="motion as JSON lines {t, dx, dy, wheel, hwheel, buttons}")
     src.add_argument("--recording", type=Path, help="hid-recorder text file (R:, N:, I:, E: lines)")
+    src.add_argument(
+        "--scenario",
+        choices=sorted(SCENARIOS),
+        help="a simulated SpaceMouse, game pad or joystick with its own descriptor and scripted motion",
+    )
     b.add_argument("--out", type=Path, required=True, help="directory for the testbed files")
     b.add_argument("--vid", type=_hex16, help="vendor ID, hex (default: the recording's, else 1209)")
     b.add_argument("--pid", type=_hex16, help="product ID, hex (default: the recording's, else 0001)")
@@ -67,6 +76,9 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
     )
     b.add_argument("--min-gap-ms", type=int, default=1, help="minimum spacing of reports (1; see umockdev)")
     b.set_defaults(func=_build)
+
+    sc = tsub.add_parser("scenarios", help="list the scenarios of 'build --scenario'")
+    sc.set_defaults(func=_scenarios)
 
     r = tsub.add_parser("run", help="run COMMAND inside a testbed with umockdev-run")
     r.add_argument("fixture", type=Path, help="directory written by 'firmware-sim trackball build'")
@@ -94,7 +106,18 @@ def _build(args: argparse.Namespace) -> int:
     check_out_dir(args.out)
     name = args.name
     vid, pid = args.vid, args.pid
-    if args.recording is not None:
+    manufacturer = args.manufacturer
+    if args.scenario is not None:
+        if args.descriptor is not None or args.report_id is not None:
+            raise SimInputError("--scenario brings its own descriptor: drop --descriptor/--report-id")
+        scenario = SCENARIOS[args.scenario]
+        descriptor = scenario.descriptor
+        reports = scenario.reports()
+        vid = scenario.vendor_id if vid is None else vid
+        pid = scenario.product_id if pid is None else pid
+        name = scenario.product if name is None else name
+        manufacturer = scenario.manufacturer if manufacturer is None else manufacturer
+    elif args.recording is not None:
         rec = load_recording(args.recording)
         if args.descriptor is not None:
             descriptor = load_descriptor(args.descriptor)
@@ -117,8 +140,8 @@ def _build(args: argparse.Namespace) -> int:
         vendor_id=DEFAULT_VID if vid is None else vid,
         product_id=DEFAULT_PID if pid is None else pid,
         product=name or "Simulated Trackball",
-        manufacturer=args.manufacturer
-        if args.manufacturer is not None
+        manufacturer=manufacturer
+        if manufacturer is not None
         else ("" if args.recording is not None else "firmware-sim"),
         serial=args.serial,
         interface=args.interface,
@@ -133,6 +156,15 @@ def _build(args: argparse.Namespace) -> int:
         f"{manifest.parent}: {device.node} {device.vendor_id:04x}:{device.product_id:04x} "
         f"{len(reports)} reports"
     )
+    return 0
+
+
+def _scenarios(args: argparse.Namespace) -> int:
+    for sc in SCENARIOS.values():
+        print(
+            f"{sc.name:<11} {sc.vendor_id:04x}:{sc.product_id:04x} {sc.manufacturer} {sc.product}, "
+            f"{sc.duration:.1f} s: {sc.description}"
+        )
     return 0
 
 
