@@ -189,3 +189,25 @@ def test_select_keeps_a_paths_pointer_then_axis_collection() -> None:
     assert pick("usage:0x01:0x08") == pick("multi-axis")
     assert pick("046d:c626") == [("/dev/hidraw2", 1, 8)]
     assert pick("name:wingman") == [("/dev/hidraw3", 1, 4)]
+
+
+@pytest.mark.parametrize(
+    "device", ["usage:multi-axis", "usage:joystick", "gamepad", "046d:c626", "0x01:0x08"]
+)
+def test_the_config_takes_the_same_selectors(device: str) -> None:
+    from bridge.cli._rig import check_input_device
+    from bridge.config import parse_config
+
+    check_input_device(parse_config(f'[input]\ndevice = "{device}"\n', "rig.toml"))
+
+
+def test_a_bad_config_selector_names_the_file_and_key() -> None:
+    from bridge.cli._rig import check_input_device
+    from bridge.config import parse_config
+
+    with pytest.raises(InputError) as exc:
+        check_input_device(parse_config('[input]\ndevice = "usage:spacemouse"\n', "rig.toml"))
+    assert str(exc.value) == (
+        "rig.toml: input.device: device selector 'usage:spacemouse': usage must be mouse, pointer, "
+        "multi-axis, joystick, gamepad or PAGE:USAGE (e.g. 0x01:0x08)"
+    )

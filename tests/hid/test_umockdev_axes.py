@@ -15,6 +15,7 @@ import math
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -139,7 +140,7 @@ print(json.dumps(out))
 
 
 @pytest.fixture(scope="module")
-def run(tmp_path_factory: pytest.TempPathFactory, umockdev_run: str) -> dict[str, Any]:
+def testbed(tmp_path_factory: pytest.TempPathFactory, umockdev_run: str) -> Path:
     tmp = tmp_path_factory.mktemp("axes")
     devices = [
         FixtureDevice(SN.descriptor, 0x046D, 0xC626, "SpaceNavigator", "3Dconnexion", minor=1,
@@ -150,12 +151,17 @@ def run(tmp_path_factory: pytest.TempPathFactory, umockdev_run: str) -> dict[str
                       reports=joy_reports()),
     ]  # fmt: skip
     write_fixture(tmp / "fx", devices, start_delay_ms=400, min_gap_ms=1)
+    return tmp / "fx"
+
+
+@pytest.fixture(scope="module")
+def run(testbed: Path) -> dict[str, Any]:
     counts = {"sn": len(sn_reports()), "ds4": len(ds4_reports()), "joy": len(joy_reports())}
     body = BODY % {**counts, "dz": DEADZONE, "expo": EXPO}
-    script = tmp / "body.py"
+    script = testbed.parent / "body.py"
     script.write_text(textwrap.dedent(body))
     proc = subprocess.run(
-        umockdev_run_argv(tmp / "fx", [sys.executable, str(script)]),
+        umockdev_run_argv(testbed, [sys.executable, str(script)]),
         capture_output=True, text=True, timeout=120, check=False,
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr
@@ -231,3 +237,18 @@ def test_a_button_held_at_the_unplug_is_released(run: dict[str, Any]) -> None:
     assert run["joystick"]["events"][-1]["buttons"] == 1  # the trigger held until the end
     assert (run["joystick"]["lost"][4], run["joystick"]["lost"][5]) == (1, 0)  # released, none held
     assert run["usage:multi-axis"]["lost"][4] == 0  # its button was released before: nothing to release
+
+
+def test_bridge_devices_lists_kinds_axes_and_ranges_from_sysfs(testbed: Path) -> None:
+    argv = umockdev_run_argv(testbed, [sys.executable, "-m", "bridge", "devices"])
+    proc = subprocess.run(argv, capture_output=True, text=True, timeout=60, check=False)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.splitlines()[:7] == [
+        "HID pointing devices:",
+        "  /dev/hidraw1  046d:c626  3Dconnexion SpaceNavigator  usage 0x01:0x08 multi-axis  interface 0",
+        "    axes x y z -350..350 (report 1), rx ry rz -350..350 (report 2); buttons 1-2",
+        "  /dev/hidraw2  054c:05c4  Sony Wireless Controller  usage 0x01:0x05 gamepad  interface 0",
+        "    axes x y z rz rx ry 0..255 (report 1); hat 0..7; buttons 1-14",
+        "  /dev/hidraw3  046d:c283  Logitech WingMan Force 3D  usage 0x01:0x04 joystick  interface 0",
+        "    axes x y rz slider 0..255; hat 0..7; buttons 1-7",
+    ]
