@@ -103,6 +103,8 @@ def test_spacenavigator_halves_update_only_their_axes(backend: FakeHidBackend, c
     b = src.drain()
     assert (b.buttons, b.pressed, b.released) == (0, 0b01, 0b01)  # a click inside one batch is seen
     assert b.axes == {**ZERO6, "rx": -1.0, "ry": 30 / 350}  # a button report moves no axis
+    src.close()
+    assert src.axes == ZERO6 and backend.open_handles(path) == 0
 
 
 def test_unplug_centres_every_axis_and_replug_resumes(backend: FakeHidBackend, clock: FakeClock) -> None:
