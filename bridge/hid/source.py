@@ -137,8 +137,9 @@ class InputBatch:
     and ``events`` empty): ``axes`` is the deflection, in [-1, 1] with raw HID signs, of every axis of
     the device after the batch, by name (``x`` ``y`` ``z`` ``rx`` ``ry`` ``rz`` ``slider`` ...; see
     :mod:`bridge.hid.axis_layout`), a new dict each batch; all 0.0 in the batch that says ``lost`` and
-    while disconnected. ``None`` for a pointer device, and before any device was opened. ``hat``: the hat direction after the batch (0
-    centred, 1 up, 2 up-right, ... 8 up-left; ``None`` without a hat); ``hat_changes``: every direction
+    while disconnected. ``None`` for a pointer device, and before any device was opened. ``hat``: the
+    hat direction after the batch (0 centred, 1 up, 2 up-right, ... 8 up-left; ``None`` without a
+    hat); ``hat_changes``: every direction
     the hat took during the batch, in order (a tap inside one batch is seen). ``axis_events``: each
     decoded report with the axes it carried, ``axis_event_times`` their read times.
     """
