@@ -45,8 +45,10 @@ def test_geodetic_to_enu_and_azel_are_pymap3d(
         return
     az, el, rng = enu_to_azel(*ours)
     t_az, t_el, t_rng = (float(v) for v in pymap3d.enu2aer(*theirs))
-    # both subtract ECEF vectors of 6e6 m: a few 1e-9 m of rounding, an angle of that over the range
-    rounding = 1e-8
+    # both subtract ECEF vectors of 6e6 m: a few 1e-9 m of rounding, an angle of that over the range;
+    # and pymap3d's enu2aer sets a component under 1 mm to 0 ("for singularity stability"): its angles
+    # are then off by up to that over the range (found: 0.1 mm east of a point 1 m below, -90 exactly)
+    rounding = 1e-8 + (2e-3 if any(abs(c) < 1e-3 for c in theirs) else 0.0)
     assert math.degrees(el) == pytest.approx(t_el, abs=1e-9 + math.degrees(rounding / rng))
     assert rng == pytest.approx(t_rng, rel=1e-12, abs=rounding)
     horizontal = math.hypot(ours[0], ours[1])

@@ -61,9 +61,6 @@ def read_back(sim: Sim) -> list[tuple[int, int]]:
     return out
 
 
-@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@example(delay=0.0, sig=signal.SIGINT, policy="torque_off")
-@example(delay=3.0, sig=signal.SIGINT, policy="hold")
 def stop_with(b: Bridge, sig: int) -> float:
     """Send ``sig``; the seconds until the daemon exited, which must be with 0 within the budget."""
     t_sig = time.monotonic()
@@ -75,6 +72,9 @@ def stop_with(b: Bridge, sig: int) -> float:
     return took
 
 
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@example(delay=0.0, sig=signal.SIGINT, policy="torque_off")
+@example(delay=3.0, sig=signal.SIGINT, policy="hold")
 @given(
     delay=st.floats(min_value=0.0, max_value=3.0),
     sig=st.sampled_from([signal.SIGTERM, signal.SIGINT]),
