@@ -28,7 +28,8 @@ from bridge.config import Config
 from bridge.daemon.commands.registry import Plan
 from bridge.daemon.commands.service import CommandService, Preparer
 from bridge.daemon.inputs import InputDriver, ThreadedInput
-from bridge.daemon.loop import Daemon, Notifier, TickInfo
+from bridge.daemon.loop import Daemon, TickInfo
+from bridge.daemon.notify import Notifier
 from bridge.errors import DeviceError, InputError
 from bridge.servo.interface import ServoBus
 
@@ -153,7 +154,7 @@ def build_daemon(
         plan=plan,
     )
     if config_path is not None:
-        daemon.reload_source = (config_path, dict(overrides or {}))
+        daemon.reloader.source = (config_path, dict(overrides or {}))
     parts = DaemonParts(cfg, clock, bus, driver, source, service, daemon)
     if on_built is not None:
         on_built(parts)

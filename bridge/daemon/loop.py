@@ -28,7 +28,6 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
-import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -44,35 +43,20 @@ from bridge.daemon.commands.registry import Plan, Reply
 from bridge.daemon.commands.schema import Command as Request
 from bridge.daemon.commands.service import CommandService
 from bridge.daemon.inputs import InputDriver
+from bridge.daemon.notify import Notifier
 from bridge.daemon.prepare import InlinePreparer
-from bridge.daemon.prepare.jobs import PreparedConfig, PreparedTour
-from bridge.daemon.replay import ReplayRun
+from bridge.daemon.prepare.jobs import PlanContext, PreparedConfig
+from bridge.daemon.reload import Reloader, merged_state
 from bridge.daemon.router import Prepared, Router
+from bridge.daemon.shutdown import Shutdown
 from bridge.daemon.stats import LoopStats, Samples, percentile
-from bridge.daemon.telemetry import TelemetryHub, joints_deg, make_record
+from bridge.daemon.telemetry import TelemetryHub
+from bridge.daemon.view import LoopView, Published
 from bridge.servo.interface import BusReading, ServoBus
 
 log = logging.getLogger(__name__)
 
 __all__ = ["MAX_WAIT_S", "Daemon", "LoopStats", "Notifier", "Samples", "TickInfo", "percentile"]
-
-
-class Notifier:
-    """Service-manager notifications (systemd ``sd_notify``); this base class does nothing."""
-
-    watchdog_interval: float | None = None
-
-    def ready(self, status: str = "") -> None:
-        """The daemon is set up and steering."""
-
-    def watchdog(self) -> None:
-        """The loop is alive."""
-
-    def stopping(self) -> None:
-        """The daemon is shutting down."""
-
-    def status(self, text: str) -> None:
-        """A one-line status."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -95,21 +79,9 @@ class TickInfo:
         return self.state.present
 
 
-_TRACKBALL = {True: "connected", False: "waiting", None: "none"}
-
 #: The longest the loop waits at once, whatever the control rate: a stop or reload request from a signal
 #: handler, which cannot wake it, is seen within this.
 MAX_WAIT_S = 0.05
-
-
-@dataclass(frozen=True, slots=True)
-class _Published:
-    """What the loop publishes each iteration for the other threads (one assignment: consistent)."""
-
-    t: float
-    seq: int
-    state: State
-    reading: BusReading | None
 
 
 class _Control:
@@ -208,18 +180,28 @@ class Daemon:
         self.last_reading: BusReading | None = None
         self.has_roll = config.has_roll
         self.router = Router(_Control(self), self.stats, on_prepared=self._prepared)
+        self.reloader = Reloader(service.preparer, self.inbox.put)
+        self.shutdown_part = Shutdown(bus, driver, service, self.notifier)
         self._reload_requested = False
-        self.reload_source: tuple[str, dict[str, Any]] | None = None  # (path, overrides) of SIGHUP
         self._seq = 0
         self._watchdog_next = 0.0
         self._unstepped: BusReading | None = None  # the last reading, until a step has taken it
         self._since_tick: list[Event] = []
         self._ready = False
-        self._closed = False
         self._lo = [j.min_rad for j in config.joints]
         self._hi = [j.max_rad for j in config.joints]
-        self._published = _Published(clock.monotonic(), 0, self.state, None)
-        service.attach(self)
+        self.view = LoopView(
+            config=lambda: self.config,
+            params=lambda: self.params,
+            stats=self.stats,
+            bus=bus,
+            connected=lambda: self.driver.connected,
+            holder=service.holder,
+            counters=service.counters,
+            now=clock.monotonic,
+            initial=Published(clock.monotonic(), 0, self.state, None),
+        )
+        service.attach(self.view)
 
     # -- control from other threads -------------------------------------------------------------------
     def request_stop(self, reason: str = "stop requested", *, wake: bool = True) -> None:
@@ -277,7 +259,7 @@ class Daemon:
                     self.driver.wait(wait)
                 if self._reload_requested:
                     self._reload_requested = False
-                    self._request_reload()
+                    self.reloader.request(self.config)
                 error = self.driver.error
                 if error is not None:
                     raise RuntimeError(f"the trackball reader failed: {error}") from error
@@ -393,43 +375,20 @@ class Daemon:
                 obs(info)
         self._since_tick.clear()
         if self._seq % self.telemetry_every == 0 and self.hub.subscribers:
-            self.hub.publish(self.record(now))  # nobody streams: hub.latest builds one when asked
+            self.hub.publish(self.view.record(now))  # nobody streams: hub.latest builds one when asked
 
     def _publish(self, now: float) -> None:
-        self._published = _Published(now, self._seq, self.state, self.last_reading)
+        self.view.publish(Published(now, self._seq, self.state, self.last_reading))
 
     # -- plans and reloads (the router calls these) ---------------------------------------------------
     def make_plan(self, command: Request, prepared: object) -> tuple[Plan, Reply]:
-        """A prepared ``replay``: its tour as the target source."""
-        assert isinstance(prepared, PreparedTour), prepared
-        cfg = self.config
-        run = ReplayRun(
-            prepared.tour,
-            self.params,
-            speed=float(command.args["speed"]),
-            loops=int(command.args["loop"]),
-            approach_speed=math.radians(cfg.motion.approach_speed_deg_s),
-            arrival_timeout=cfg.motion.arrival_timeout_s,
-            tolerance=self.tolerance,
-            name=f"replay of {prepared.name}",
-        )
-        log.info("replay of %s: %d keyframes, %g s", prepared.name, prepared.keyframes, prepared.duration_s)
-        return run, {"keyframes": prepared.keyframes, "duration_s": prepared.duration_s}
-
-    def _request_reload(self) -> None:
-        if self.reload_source is None:
-            log.warning("SIGHUP: no --config file to reload")
-            return
-        path, overrides = self.reload_source
-        payload = {"path": path, "overrides": overrides, "current": self.config}
-
-        def done(ok: bool, value: object) -> None:  # the preparer's thread
-            if ok:
-                self.inbox.put(Prepared("reload", value))
-            else:
-                log.error("SIGHUP: keeping the running config: %s", value)
-
-        self.service.preparer.submit("config", payload, done)
+        """A prepared command's plan (a replay's tour as the target source) and its reply's fields."""
+        make = getattr(prepared, "plan", None)
+        if make is None:
+            raise TypeError(f"{command.name}: nothing prepared to make a plan of")
+        plan, reply = make(command.args, PlanContext(self.params, self.config, self.tolerance))
+        log.info("%s: %s", plan.name, ", ".join(f"{k} {v}" for k, v in reply.items()))
+        return plan, reply
 
     def _prepared(self, item: Prepared) -> None:
         if item.kind == "reload":
@@ -437,120 +396,28 @@ class Daemon:
             self.reload(item.value)
 
     def reload(self, prepared: PreparedConfig) -> None:
-        """Take a re-read config (checked and merged off the loop): mapping, motion limits, buttons,
-        presets and policies; never the bus or the joints."""
-        for text in prepared.warnings:
-            log.warning("%s", text)
-        cfg, new = prepared.config, prepared.params
-        presets = {**new.presets, **{k: v for k, v in self.state.presets.items() if k not in new.presets}}
-        mode = self.state.mode
-        if cfg.mapping.mode != self.config.mapping.mode:
-            mode = cfg.mapping.mode  # the file changed its mapping: take it (a button switch stays otherwise)
+        """Take a re-read config (checked and merged off the loop, :mod:`bridge.daemon.reload`)."""
+        self.state = merged_state(self.state, self.config, prepared)
         old = self.params
-        self.params = new
-        self.config = cfg
-        self.state = dataclasses.replace(self.state, presets=presets, mode=mode)
+        self.params, self.config = prepared.params, prepared.config
         self.service.preparer.discard(old)
-        log.info("reloaded %s", cfg.source)
+        log.info("reloaded %s", prepared.config.source)
 
-    # -- what other threads read (the command service) ------------------------------------------------
-    def status(self, state: State | None = None, reading: BusReading | None = None) -> dict[str, Any]:
-        s = self.state if state is None else state
-        r = self.last_reading if reading is None else reading
-        bus_ok = r is None or r.connected
-        st = self.stats
-        rate = st.ticks / max(self.clock.monotonic() - st.started_at, 1e-9)
-        return {
-            "mode": s.mode,
-            "hold": s.hold,
-            "fault_hold": s.fault_hold,
-            "faulted": sorted(self.config.joints[i].name for i in s.faulted),
-            "input": "ok" if s.input_ok else "lost",
-            # the daemon's own trackball: connected, waiting (not found since the start, or unplugged),
-            # or none (this daemon reads no trackball: web, remote or socket input only)
-            "trackball": _TRACKBALL[self.driver.connected],
-            "bus": "ok" if bus_ok else "down",
-            "dragging": s.cursor.dragging,
-            "rate_hz": rate if st.ticks else 0.0,
-            "overruns": st.overruns,
-            "presets": sorted(s.presets),
-            "controller": self.service.holder(),
-        }
-
+    # -- what other threads read (the view) -----------------------------------------------------------
     def record(self, now: float | None = None) -> dict[str, Any]:
-        """The newest telemetry record (from what the loop published last)."""
-        p = self._published
-        s, r = p.state, p.reading
-        return make_record(
-            t=p.t if now is None else now,
-            seq=p.seq,
-            target=s.target,
-            goal=s.command,
-            present=None if r is not None and r.positions is None else s.present,  # null: the read failed
-            has_roll=self.has_roll,
-            status=self.status(s, r),
-        )
+        return self.view.record(now)
 
     def snapshot(self) -> dict[str, Any]:
-        """The ``state`` reply: the newest record plus the rig's limits and home."""
-        rec = self.record(self.clock.monotonic())
-        lim = self.params.limits
-
-        def deg(x: float) -> float:  # the config's degrees back (-60, not -59.99999999999999)
-            return round(math.degrees(x), 9) + 0.0
-
-        rec["limits"] = {
-            "pan_deg": [deg(lim.pan_tilt.pan_min), deg(lim.pan_tilt.pan_max)],
-            "tilt_deg": [deg(lim.pan_tilt.tilt_min), deg(lim.pan_tilt.tilt_max)],
-        }
-        if lim.has_roll:
-            rec["limits"]["roll_deg"] = [deg(lim.roll_min), deg(lim.roll_max)]
-        rec["home"] = joints_deg(self.params.home, self.has_roll)
-        rec["config"] = self.config.source
-        rec["pid"] = os.getpid()
-        return rec
-
-    def state_reply(self) -> dict[str, Any]:
-        return self.snapshot()
-
-    def stats_reply(self) -> dict[str, Any]:
-        return self.summary()
+        return self.view.state_reply()
 
     def summary(self) -> dict[str, Any]:
-        """The run's figures (:meth:`LoopStats.summary`, bounded: cheap at any uptime), the command
-        service's counters, and the bus's counters (``bus``: reads, read failures, fallbacks,
-        reconnects, watchdog trips, ... with the bus's extra counters flat)."""
-        out = self.stats.summary(self.clock.monotonic())
-        c = self.service.counters()
-        out["messages"] = c["messages"]
-        out["bad_messages"] = c["bad_messages"]
-        out["refused_steering"] = c["refused_steering"]
-        out["busy"] = c["busy"]
-        bus = dataclasses.asdict(self.bus.stats)
-        extra = bus.pop("extra")
-        out["bus"] = {**bus, **extra}
-        return out
+        return self.view.stats_reply()
 
     # -- stop -----------------------------------------------------------------------------------------
     def shutdown(self, policy: str | None = None) -> None:
-        """The shutdown policy (``policy.shutdown`` unless ``policy`` says hold or torque_off) first,
-        since it is what matters to the rig, then the threads. Once."""
-        if self._closed:
-            return
-        self._closed = True
-        self.notifier.stopping()
-        try:
-            if (policy or self.config.policy.shutdown) == "torque_off":
-                self.bus.torque_off()
-                log.info("shutdown (%s): torque off", self.stop_reason)
-            else:
-                self.bus.hold()
-                log.info("shutdown (%s): holding position", self.stop_reason)
-        finally:
-            self.bus.close()
-            self.driver.stop()
-            self.service.close()
-            self.hub.close()
+        """The shutdown policy (``policy.shutdown`` unless ``policy`` says hold or torque_off), then the
+        threads (:mod:`bridge.daemon.shutdown`). Once."""
+        self.shutdown_part.run(policy or self.config.policy.shutdown, self.stop_reason)
 
     @property
     def joints_now(self) -> Joints:

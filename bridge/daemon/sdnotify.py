@@ -12,7 +12,7 @@ import logging
 import os
 import socket
 
-from bridge.daemon.loop import Notifier
+from bridge.daemon.notify import Notifier
 
 log = logging.getLogger(__name__)
 

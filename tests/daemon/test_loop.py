@@ -119,12 +119,12 @@ def test_input_lost_hold_then_resumed() -> None:
 def test_the_state_says_whether_the_trackball_is_there() -> None:
     rig = make_rig(plugged=False)
     rig.run(0.5)
-    assert rig.daemon.status()["trackball"] == "waiting"  # not found since the start
+    assert rig.daemon.record()["trackball"] == "waiting"  # not found since the start
     rig.call_at(1000.6, lambda: rig.backend.add_device(SLIM_SPEC))
     rig.run(2.0)  # found at the next rescan of the backoff (0.1, 0.2, 0.4, 0.8 s)
-    assert rig.daemon.status()["trackball"] == "connected"
+    assert rig.daemon.record()["trackball"] == "connected"
     assert rig.daemon.state.target == (0.0, 0.0, 0.0)  # nothing moved meanwhile
-    assert make_rig().daemon.status()["trackball"] == "connected"  # plugged in from the start
+    assert make_rig().daemon.record()["trackball"] == "connected"  # plugged in from the start
 
 
 def test_a_daemon_without_a_trackball_says_none() -> None:
@@ -134,7 +134,7 @@ def test_a_daemon_without_a_trackball_says_none() -> None:
     clock = FakeClock(0.0)
     d = Daemon(cfg, FakeServoBus(cfg.joints, clock), ThreadedInput(None), clock)
     d.open()
-    assert (d.status()["trackball"], d.status()["input"]) == ("none", "ok")
+    assert (d.record()["trackball"], d.record()["input"]) == ("none", "ok")
 
 
 def test_input_lost_neutral_glides_home_after_the_timeout() -> None:
@@ -205,7 +205,7 @@ def test_the_signal_handlers_take_no_lock_and_the_loop_acts_on_them(monkeypatch:
     monkeypatch.setattr(rig.daemon.inbox, "wake", lambda: woke.append(1))
     monkeypatch.setattr(rig.daemon.inbox, "put", put.append)
     reloads: list[float] = []
-    rig.daemon.reload_source = ("rig.toml", {})
+    rig.daemon.reloader.source = ("rig.toml", {})
     preparer = rig.daemon.service.preparer
     monkeypatch.setattr(preparer, "submit", lambda kind, payload, done: reloads.append(rig.clock.monotonic()))
     with handle_signals(rig.daemon):

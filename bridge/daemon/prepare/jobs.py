@@ -15,6 +15,7 @@ A job raises :class:`~bridge.errors.InputError` (one line naming the file, line 
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -25,7 +26,25 @@ from bridge.errors import InputError
 from bridge.keyframes import load_keyframes
 from bridge.tour import Tour
 
-__all__ = ["JOBS", "PreparedConfig", "PreparedTour", "prepare_config", "prepare_tour", "run_job"]
+__all__ = [
+    "JOBS",
+    "PlanContext",
+    "PreparedConfig",
+    "PreparedTour",
+    "prepare_config",
+    "prepare_tour",
+    "run_job",
+]
+
+
+@dataclass(frozen=True)
+class PlanContext:
+    """What the loop gives a prepared command to become its plan: the step's parameters now, the config
+    and one servo tick per joint (how close "arrived" is)."""
+
+    params: Params
+    config: Config
+    tolerance: tuple[float, ...]
 
 
 @dataclass(frozen=True)
@@ -34,6 +53,23 @@ class PreparedTour:
     keyframes: int
     duration_s: float
     name: str
+
+    def plan(self, args: Mapping[str, Any], ctx: PlanContext) -> tuple[Any, dict[str, Any]]:
+        """The replay of this tour (:class:`~bridge.daemon.replay.ReplayRun`) and the reply's fields."""
+        from bridge.daemon.replay import ReplayRun
+
+        cfg = ctx.config
+        run = ReplayRun(
+            self.tour,
+            ctx.params,
+            speed=float(args["speed"]),
+            loops=int(args["loop"]),
+            approach_speed=math.radians(cfg.motion.approach_speed_deg_s),
+            arrival_timeout=cfg.motion.arrival_timeout_s,
+            tolerance=ctx.tolerance,
+            name=f"replay of {self.name}",
+        )
+        return run, {"keyframes": self.keyframes, "duration_s": self.duration_s}
 
 
 @dataclass(frozen=True)
