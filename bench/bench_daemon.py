@@ -18,6 +18,14 @@ fake device queued the report -> its goal written), p50/p99/max. Medians over th
 per-round ratios B/A.
 
     uv run python bench/bench_daemon.py [--seconds 5] [--rounds 4] [--report-hz 125] [--no-wire-timing]
+    uv run python bench/bench_daemon.py --loaded [--load 2] [--priority 50]   # the loaded case (issue 21)
+
+``--loaded``: the machine loaded the way a busy gimbal computer is: ``--load`` busy loops (``python3 -c
+'while 1: pass'``, one per core by default) run beside it, ``firmware-sim dxl`` runs at SCHED_FIFO 60
+(standing in for hardware, which no other work slows down), and the rounds alternate our bus plain (P)
+and under ``--realtime`` (R: SCHED_FIFO ``--priority`` for the loop and the reader, memory locked, the
+collector between ticks: ``bridge.daemon.realtime``), with the per-round ratios P/R. Needs root (or
+CAP_SYS_NICE) for the FIFO parts; without, it says so and the R rounds are plain.
 
 Where OPENBLAS_CORETYPE is set, this script re-runs itself once without it (it slows numpy's import).
 """
@@ -179,18 +187,22 @@ class ThreadCpu:
         return run
 
 
-def one_round(kind: str, cfg: Config, seconds: float, hz: float) -> dict[str, float]:
+def one_round(kind: str, cfg: Config, seconds: float, hz: float, priority: int = 0) -> dict[str, float]:
+    from bridge.daemon.realtime import Collector, enter_loop, leave_loop
+
+    realtime = kind == "R"
     clock = SystemClock()
     dev = Device(hz)
     stop_reader = threading.Event()
     src = HidrawSource(parse_selector("1209:0001"), dev.backend, InterruptibleClock(stop_reader),
                        access=dev.backend.access, exists=dev.backend.exists)  # fmt: skip
     src.open()
-    bus: Any = DxlBus(cfg.bus, cfg.joints, cfg.policy, clock) if kind == "A" else StockSdkBus(cfg)
-    driver = ThreadedInput(src, stop_event=stop_reader)
+    ours = kind != "B"
+    bus: Any = DxlBus(cfg.bus, cfg.joints, cfg.policy, clock) if ours else StockSdkBus(cfg)
+    driver = ThreadedInput(src, stop_event=stop_reader, realtime_priority=priority if realtime else 0)
     cpu = ThreadCpu()
     driver._run = cpu.wrap(driver._run)  # type: ignore[method-assign]  # count the reader thread's CPU
-    daemon = Daemon(cfg, bus, driver, clock)
+    daemon = Daemon(cfg, bus, driver, clock, collector=Collector() if realtime else None)
     daemon.open()
     writes: list[float] = []
     real_write = bus.write_goals
@@ -208,13 +220,18 @@ def one_round(kind: str, cfg: Config, seconds: float, hz: float) -> dict[str, fl
         reading: BusReading = real_cycle(goals)
         return reading
 
-    if kind == "A":
+    if ours:
         bus.cycle = timed_cycle  # (B's cycle calls the timed write_goals itself)
     feeder = threading.Thread(target=dev.run, daemon=True)
     feeder.start()
+    status = enter_loop(priority, lock_memory=True) if realtime else None
     w0 = time.monotonic()
     c0 = time.thread_time()
-    summary = daemon.run(seconds)
+    try:
+        summary = daemon.run(seconds)
+    finally:
+        if status is not None:
+            leave_loop(status)
     loop_cpu = time.thread_time() - c0
     wall = time.monotonic() - w0
     dev.stop()
@@ -240,7 +257,9 @@ def one_round(kind: str, cfg: Config, seconds: float, hz: float) -> dict[str, fl
         "e2e_p50": percentile(e2e, 50) * 1e3,
         "e2e_p99": percentile(e2e, 99) * 1e3,
         "jit_p99": summary["jitter_p99_ms"],
+        "gap": summary["read_gap_max_ms"],
         "n": len(lat),
+        "fifo": float(bool(status and status.priority)),
     }
 
 
@@ -250,57 +269,83 @@ def main() -> int:
     ap.add_argument("--rounds", type=int, default=4)
     ap.add_argument("--report-hz", type=float, default=125.0)
     ap.add_argument("--no-wire-timing", action="store_true")
+    ap.add_argument("--loaded", action="store_true", help="busy loops beside it; plain vs --realtime rounds")
+    ap.add_argument("--load", type=int, default=os.cpu_count() or 2, help="busy loops with --loaded")
+    ap.add_argument("--priority", type=int, default=50, help="SCHED_FIFO priority of the R rounds")
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="bench-daemon-"))
     link = tmp / "dxl0"
     sim_args = [FSIM, "dxl", "--ids", "1,2", "--baud", "1000000", "--link", str(link)]
     if not args.no_wire_timing:
         sim_args.append("--wire-timing")
+    if args.loaded and os.geteuid() == 0:
+        sim_args = ["chrt", "-f", "60", *sim_args]  # the simulator stands in for hardware
     sim = subprocess.Popen(sim_args, stdout=subprocess.PIPE, text=True)
     assert sim.stdout is not None
     assert sim.stdout.readline().startswith("ready ")
     cfg = Config().with_overrides(port=str(link))
+    kinds = ("P", "R") if args.loaded else ("A", "B")
+    busy: list[subprocess.Popen[bytes]] = []
     load = os.getloadavg()
     print(f"# {os.cpu_count()} CPUs, load average {load[0]:.2f}, {load[1]:.2f}, {load[2]:.2f} at start")
+    what = (
+        f"P = our bus plain, R = --realtime {args.priority}; {args.load} busy loops beside it, the simulator "
+        "at SCHED_FIFO 60"
+        if args.loaded
+        else "A = our bus, B = stock SDK port handler"
+    )
     print(
         f"## daemon loop at {cfg.motion.rate_hz:g} Hz, 2 x XL430-W250 at 1 Mbit/s, wire timing "
         f"{'off' if args.no_wire_timing else 'on'}, RDT 0, trackball reports at {args.report_hz:g} Hz, "
-        f"{args.rounds} rounds x {args.seconds:g} s, A = our bus, B = stock SDK port handler"
+        f"{args.rounds} rounds x {args.seconds:g} s, {what}"
     )
     head = (
         f"{'round':>5} {'bus':>3} {'ticks/s':>8} {'CPU %':>6} {'lat p50':>8} {'p99':>6} {'max':>6} "
-        f"{'dev->wire p50':>14} {'p99':>6} {'jit p99':>8} (ms)"
+        f"{'dev->wire p50':>14} {'p99':>6} {'jit p99':>8} {'gap max':>8} (ms)"
     )
     print(head)
-    results: dict[str, list[dict[str, float]]] = {"A": [], "B": []}
+    results: dict[str, list[dict[str, float]]] = {k: [] for k in kinds}
     try:
-        one_round("A", cfg, 1.0, args.report_hz)  # warm-up
+        if args.loaded:
+            busy = [subprocess.Popen([sys.executable, "-c", "while 1: pass"]) for _ in range(args.load)]
+        one_round(kinds[0], cfg, 1.0, args.report_hz)  # warm-up
         for r in range(args.rounds):
-            for kind in ("A", "B"):
-                res = one_round(kind, cfg, args.seconds, args.report_hz)
+            for kind in kinds:
+                res = one_round(kind, cfg, args.seconds, args.report_hz, args.priority)
                 results[kind].append(res)
+                note = "" if kind != "R" or res["fifo"] else "  (SCHED_FIFO not permitted: plain)"
                 print(
                     f"{r + 1:>5} {kind:>3} {res['rate']:8.1f} {100 * res['cpu']:6.2f} "
                     f"{res['lat_p50']:8.3f} {res['lat_p99']:6.3f} {res['lat_max']:6.2f} "
-                    f"{res['e2e_p50']:14.3f} {res['e2e_p99']:6.3f} {res['jit_p99']:8.3f}"
+                    f"{res['e2e_p50']:14.3f} {res['e2e_p99']:6.3f} {res['jit_p99']:8.3f} "
+                    f"{res['gap']:8.2f}{note}"
                 )
     finally:
+        for b in busy:
+            b.kill()
+            b.wait()
         sim.terminate()
         sim.wait()
     med = {k: {f: statistics.median(x[f] for x in v) for f in v[0]} for k, v in results.items()}
-    ratios = [b["cpu"] / a["cpu"] for a, b in zip(results["A"], results["B"], strict=True)]
     print("## medians over the rounds")
-    for k in ("A", "B"):
+    for k in kinds:
         m = med[k]
         print(
             f"  {k}: {m['rate']:.1f} ticks/s, CPU {100 * m['cpu']:.2f}% of a core, input-to-wire p50 "
-            f"{m['lat_p50']:.3f} ms p99 {m['lat_p99']:.3f} ms, device-to-wire p50 {m['e2e_p50']:.3f} ms "
-            f"p99 {m['e2e_p99']:.3f} ms"
+            f"{m['lat_p50']:.3f} ms p99 {m['lat_p99']:.3f} ms max {m['lat_max']:.3f} ms, device-to-wire p50 "
+            f"{m['e2e_p50']:.3f} ms p99 {m['e2e_p99']:.3f} ms, longest read gap {m['gap']:.2f} ms"
         )
-    print(
-        f"  CPU B/A: median {statistics.median(ratios):.2f}x [{min(ratios):.2f}, {max(ratios):.2f}]; "
-        f"targets: A input-to-wire p99 <= 1 ms, A CPU <= 10% of a core"
-    )
+    a, b = kinds
+    for field, label in (("cpu", "CPU"), ("lat_p99", "input-to-wire p99")):
+        ratios = [y[field] / x[field] for x, y in zip(results[a], results[b], strict=True)]
+        print(
+            f"  {label} {b}/{a}: median {statistics.median(ratios):.2f}x "
+            f"[{min(ratios):.2f}, {max(ratios):.2f}]"
+        )
+    if args.loaded:
+        print("  targets: R input-to-wire p99 <= 1 ms at 200 Hz with every core loaded")
+    else:
+        print("  targets: A input-to-wire p99 <= 1 ms, A CPU <= 10% of a core")
     return 0
 
 

@@ -35,6 +35,7 @@ __all__ = [
     "AllowList",
     "BusConfig",
     "Config",
+    "DaemonConfig",
     "InputConfig",
     "JointConfig",
     "MappingConfig",
@@ -537,6 +538,29 @@ def _check_token(token: str) -> str | None:
     return None
 
 
+def _check_cpus(cpus: list[int]) -> str | None:
+    for c in cpus:
+        if not isinstance(c, int) or isinstance(c, bool) or not 0 <= c < 1024:
+            return f"{c!r} is not a CPU number (0-1023)"
+    if len(set(cpus)) != len(cpus):
+        return "a CPU is given twice"
+    return None
+
+
+@dataclass(frozen=True)
+class DaemonConfig:
+    """``[daemon]``: how the loop runs on the machine (docs/daemon.md, Real-time operation)."""
+
+    realtime_priority: int = _f(
+        0,
+        "run the loop and the trackball reader under SCHED_FIFO at this priority (1-99); 0: off",
+        lo=0,
+        hi=99,
+    )
+    lock_memory: bool = _f(True, "with real-time on: lock the process's memory (mlockall), no page faults")
+    cpu: list[int] = _f([], "with real-time on: the CPUs the loop may run on (empty: any)", check=_check_cpus)
+
+
 @dataclass(frozen=True)
 class WebConfig:
     """``[web]``: the web console (``docs/web.md``); off unless ``bind`` is set or ``bridge run --web``."""
@@ -750,6 +774,7 @@ class Config:
     policy: PolicyConfig = _f(PolicyConfig(), "fault and shutdown policies")
     socket: SocketConfig = _f(SocketConfig(), "control and telemetry socket")
     web: WebConfig = _f(WebConfig(), "the web console")
+    daemon: DaemonConfig = _f(DaemonConfig(), "how the loop runs: real-time scheduling")
     remote: RemoteConfig = _f(RemoteConfig(), "remote operation over Zenoh")
     site: SiteConfig | None = _f(None, "where the rig stands (look and track); absent: unknown")
     visca: ViscaConfig = _f(ViscaConfig(), "the VISCA over IP server")
@@ -1038,6 +1063,9 @@ def _check_whole(cfg: Config, source: str) -> None:
         problem = _check_endpoints(getattr(cfg.remote, name))
         if problem:
             raise InputError(f"{source}: remote.{name}{problem}")
+    problem = _check_cpus(cfg.daemon.cpu)
+    if problem:
+        raise InputError(f"{source}: daemon.cpu: {problem}")
     for table, allow in (("visca", cfg.visca.allow), ("rotator", cfg.rotator.allow)):
         try:
             parse_allow(allow)

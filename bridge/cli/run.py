@@ -60,6 +60,7 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
         "--telemetry", metavar="OUT.csv", help="write every tick's target, goal and present pan/tilt as CSV"
     )
     p.add_argument("--summary", metavar="OUT.json", help="write the run's summary (rates, latency) as JSON")
+    add_realtime_arg(p)
     for add_options in OPTION_HOOKS:
         add_options(p)
     p.set_defaults(func=_run, fast_exit=True)
@@ -87,6 +88,7 @@ def _run(args: argparse.Namespace) -> int:
     )  # the configuration this run uses: --print-config shows it, the run takes it
     if args.print_config:
         sys.stdout.write(dump_config(cfg))
+        sys.stdout.write(realtime_note(cfg))
         return 0
     no_trackball = args.hid is None and getattr(args, "no_default_hid", False)  # --remote without --hid
     return run_daemon(
@@ -101,10 +103,37 @@ def _run(args: argparse.Namespace) -> int:
     )
 
 
+def priority_arg(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a priority: {text!r}") from None
+    if not 1 <= value <= 99:
+        raise argparse.ArgumentTypeError(f"a SCHED_FIFO priority is 1 to 99, got {value}")
+    return value
+
+
+def add_realtime_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--realtime",
+        nargs="?",
+        type=priority_arg,
+        const=50,
+        metavar="PRIORITY",
+        help="run the loop under SCHED_FIFO (default priority 50; daemon.realtime_priority), memory locked; "
+        "where not permitted, one warning and normal scheduling",
+    )
+
+
 def with_options(args: argparse.Namespace, cfg: Any) -> Any:
     """``cfg`` with what the command line sets in its place (``--port``/``--baud`` are in it already):
     the configuration this run uses, as ``--print-config`` shows it."""
     import dataclasses
+
+    if getattr(args, "realtime", None) is not None:
+        cfg = dataclasses.replace(
+            cfg, daemon=dataclasses.replace(cfg.daemon, realtime_priority=args.realtime)
+        )
 
     if args.hid is not None:
         cfg = dataclasses.replace(cfg, input=dataclasses.replace(cfg.input, device=args.hid))
@@ -177,6 +206,9 @@ def run_daemon(
         )
         parts.start()
         daemon = parts.daemon
+        status = parts.enter_realtime()  # this thread runs the loop
+        if status.warning():
+            print(f"bridge run: warning: {status.warning()}", file=sys.stderr, flush=True)
         t0.append(parts.clock.monotonic())  # the telemetry's times count from here
         log.info("steering (%s)", cfg.source)
         if on_start is not None:
@@ -193,6 +225,20 @@ def run_daemon(
         write_summary(summary, result)
         log.info("stopped (%s): %d ticks, %.1f Hz", result["stop"], result["ticks"], result["rate_hz"])
     return 0
+
+
+def realtime_note(cfg: Any) -> str:
+    """``--print-config``'s last lines: whether real-time operation would be in effect here."""
+    from bridge.daemon.realtime import probe
+
+    d = cfg.daemon
+    if not d.realtime_priority:
+        return "\n# real-time: off (daemon.realtime_priority = 0)\n"
+    problems = probe(d.realtime_priority, d.lock_memory)
+    if not problems:
+        locked = ", memory locked" if d.lock_memory else ""
+        return f"\n# real-time: in effect here: SCHED_FIFO {d.realtime_priority}{locked}\n"
+    return "\n" + "".join(f"# real-time: not in effect here: {p}\n" for p in problems)
 
 
 def socket_front_end(cfg: Any) -> list[FrontEnd]:

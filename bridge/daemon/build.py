@@ -30,6 +30,7 @@ from bridge.daemon.commands.service import CommandService, Preparer
 from bridge.daemon.inputs import InputDriver, ThreadedInput
 from bridge.daemon.loop import Daemon, TickInfo
 from bridge.daemon.notify import Notifier
+from bridge.daemon.realtime import Collector, RealtimeStatus, enter_loop
 from bridge.errors import DeviceError, InputError
 from bridge.servo.interface import ServoBus
 
@@ -107,6 +108,14 @@ class DaemonParts:
         if self.source is not None:
             open_hid(self.source)
 
+    def enter_realtime(self) -> RealtimeStatus:
+        """Make the calling thread (the one about to run the loop) real-time, as ``[daemon]`` asks
+        (:mod:`bridge.daemon.realtime`); what is in effect is in the state from now on."""
+        d = self.config.daemon
+        status = enter_loop(d.realtime_priority, lock_memory=d.lock_memory, cpus=d.cpu)
+        self.daemon.view.realtime = status.as_dict()
+        return status
+
 
 def build_daemon(
     stack: contextlib.ExitStack,
@@ -137,7 +146,8 @@ def build_daemon(
     stack.callback(bus.close)
     stop_reader = threading.Event()
     source = make_hid(hid, InterruptibleClock(stop_reader), backend=hid_backend) if hid else None
-    driver = ThreadedInput(source, stop_event=stop_reader)
+    priority = cfg.daemon.realtime_priority
+    driver = ThreadedInput(source, stop_event=stop_reader, realtime_priority=priority)
     if preparer is None:
         preparer = ProcessPreparer()
     stack.callback(preparer.close)
@@ -152,6 +162,7 @@ def build_daemon(
         observers=observers,
         tolerance=tick_tolerance(cfg),
         plan=plan,
+        collector=Collector() if priority else None,
     )
     if config_path is not None:
         daemon.reloader.source = (config_path, dict(overrides or {}))

@@ -86,9 +86,12 @@ class ThreadedInput:
         inbox: Inbox | None = None,
         *,
         stop_event: threading.Event | None = None,
+        realtime_priority: int = 0,
     ) -> None:
         """``stop_event``: the event that ends the reader (give the same one to the source's
-        :class:`~bridge.clock.InterruptibleClock`, so its rescan sleeps end at once too)."""
+        :class:`~bridge.clock.InterruptibleClock`, so its rescan sleeps end at once too);
+        ``realtime_priority``: the reader runs under SCHED_FIFO at it (0: normal scheduling)."""
+        self.realtime_priority = realtime_priority
         self.source = source
         self.inbox = inbox if inbox is not None else Inbox()
         self._stop = stop_event if stop_event is not None else threading.Event()
@@ -106,6 +109,10 @@ class ThreadedInput:
     def _run(self) -> None:
         src = self.source
         assert src is not None
+        if self.realtime_priority:
+            from bridge.daemon.realtime import enter_thread
+
+            enter_thread(self.realtime_priority)  # refused: it stays as the loop's thread made it
         try:
             while not self._stop.is_set():
                 if not src.wait(self.SLICE_S) and src.connected:

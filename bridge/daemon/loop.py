@@ -46,6 +46,7 @@ from bridge.daemon.inputs import InputDriver
 from bridge.daemon.notify import Notifier
 from bridge.daemon.prepare import InlinePreparer
 from bridge.daemon.prepare.jobs import PlanContext, PreparedConfig
+from bridge.daemon.realtime import Collector
 from bridge.daemon.reload import Reloader, merged_state
 from bridge.daemon.router import Prepared, Router
 from bridge.daemon.shutdown import Shutdown
@@ -152,6 +153,7 @@ class Daemon:
         observers: Sequence[Callable[[TickInfo], None]] = (),
         tolerance: Sequence[float] = (0.0, 0.0, 0.0),
         plan: Plan | None = None,
+        collector: Collector | None = None,
         process_time: Callable[[], float] = time.process_time,
     ) -> None:
         self.config = config
@@ -176,6 +178,8 @@ class Daemon:
         self.observers: tuple[Callable[[TickInfo], None], ...] = tuple(observers)
         self.tolerance = tuple(tolerance)
         self.plan: Plan | None = plan
+        #: real-time: the garbage collector runs here, between ticks with room (``bridge.daemon.realtime``)
+        self.collector = collector
         self.stop_reason: str | None = None
         self.last_reading: BusReading | None = None
         self.has_roll = config.has_roll
@@ -266,7 +270,8 @@ class Daemon:
                 events: list[Event] = []
                 t_input = self.router.route(self.driver.take(), events)
                 now = clock.monotonic()
-                if now >= next_tick:
+                tick = now >= next_tick
+                if tick:
                     st.jitter.append(now - next_tick)
                     behind = math.floor((now - next_tick) / self.period)
                     if behind > 0:
@@ -283,6 +288,8 @@ class Daemon:
                     self._publish(now)
                 if self.router.answering:
                     self.router.answer()
+                if self.collector is not None and tick:
+                    self.collector.after_tick(next_tick - clock.monotonic())
         except BaseException:
             self.shutdown()
             raise

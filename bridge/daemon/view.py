@@ -83,6 +83,8 @@ class LoopView:
         self._counters = counters
         self._now = now
         self.published = initial
+        #: what real-time operation is in effect (``RealtimeStatus.as_dict``; None: not asked for)
+        self.realtime: dict[str, Any] | None = None
 
     def publish(self, published: Published) -> None:
         self.published = published
@@ -111,6 +113,7 @@ class LoopView:
             "overruns": st.overruns,
             "presets": sorted(state.presets),
             "controller": self._holder(),
+            "realtime": self.realtime,
         }
 
     def record(self, now: float | None = None) -> dict[str, Any]:
