@@ -165,7 +165,7 @@ def enter_loop(priority: int, *, lock_memory: bool = True, cpus: Sequence[int] =
             status.priority = priority
         except OSError as exc:
             why = (
-                f"SCHED_FIFO {priority} refused ({exc.strerror}): run as root or give LimitRTPRIO={priority}"
+                f"SCHED_FIFO {priority} refused ({exc.strerror}): give LimitRTPRIO={priority} or run as root"
             )
     if why is not None:
         status.problems.append(why)
