@@ -170,18 +170,21 @@ def run_daemon(
     Shared with ``bridge record`` and ``bridge demo``."""
     from bridge.daemon.build import build_daemon
     from bridge.daemon.sdnotify import notifier_from_env
-    from bridge.daemon.telemetry import CSV_HEADER, csv_row, joints_deg
+    from bridge.daemon.telemetry import CSV_HEADER, CsvWriter, joints_deg
 
     with contextlib.ExitStack() as stack:
         observers: list[Callable[[TickInfo], None]] = list(tick_observers or ())
-        t0: list[float] = []
+        writer: CsvWriter | None = None
         if telemetry is not None:
             tmp = stack.enter_context(atomic_output(telemetry, "--telemetry"))
             fh = stack.enter_context(tmp.open("w", encoding="utf-8"))
             fh.write(CSV_HEADER + "\n")
+            writer = CsvWriter(fh)
+            stack.callback(writer.close)  # (before the file closes)
+            csv = writer
 
             def write_row(info: TickInfo) -> None:
-                fh.write(csv_row(info.t - t0[0], info.state.target, info.state.command, info.present) + "\n")
+                csv.add(info.t, info.state.target, info.state.command, info.present)
 
             observers.append(write_row)
 
@@ -209,7 +212,8 @@ def run_daemon(
         status = parts.enter_realtime()  # this thread runs the loop
         if status.warning():
             print(f"bridge run: warning: {status.warning()}", file=sys.stderr, flush=True)
-        t0.append(parts.clock.monotonic())  # the telemetry's times count from here
+        if writer is not None:
+            writer.t0 = parts.clock.monotonic()  # the telemetry's times count from here
         log.info("steering (%s)", cfg.source)
         if on_start is not None:
             on_start()

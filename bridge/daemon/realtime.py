@@ -11,8 +11,10 @@ and :func:`enter_thread` makes sure of it). What it does, each part only where t
   work no longer takes the loop's time. Needs root, ``CAP_SYS_NICE``, or ``RLIMIT_RTPRIO`` at least the
   priority (systemd: ``LimitRTPRIO=``; ``service/bridge.service``).
 - **the CPU set** (``daemon.cpu``, ``sched_setaffinity``) for the loop's thread, where given.
-- **memory locked** (``daemon.lock_memory``: ``mlockall(MCL_CURRENT | MCL_FUTURE)``): no page fault
-  stalls the loop. Needs ``RLIMIT_MEMLOCK`` unlimited (systemd: ``LimitMEMLOCK=infinity``), root or
+- **memory locked** (``daemon.lock_memory``: ``mlockall(MCL_CURRENT | MCL_FUTURE | MCL_ONFAULT)``):
+  what the process has is never paged out, and what it maps later is locked as it is first touched (not
+  filled in at once: a new thread's stack would hold the memory map's lock for milliseconds). Needs
+  ``RLIMIT_MEMLOCK`` unlimited (systemd: ``LimitMEMLOCK=infinity``), root or
   ``CAP_IPC_LOCK``; with a finite limit it is not tried (a later allocation beyond it would fail).
 - **the garbage collector out of the tick**: everything allocated by setup is frozen (``gc.freeze``:
   never scanned again), automatic collection is off, and the loop collects the young generation itself
@@ -29,6 +31,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import errno
 import gc
 import os
 import resource
@@ -49,7 +52,7 @@ __all__ = [
 
 #: The interpreter's thread switch interval under real-time (the default is 5 ms).
 SWITCH_INTERVAL_S = 0.0005
-MCL_CURRENT, MCL_FUTURE = 1, 2
+MCL_CURRENT, MCL_FUTURE, MCL_ONFAULT = 1, 2, 4
 CAP_IPC_LOCK, CAP_SYS_NICE = 14, 23
 
 
@@ -174,9 +177,13 @@ def enter_loop(priority: int, *, lock_memory: bool = True, cpus: Sequence[int] =
         if why is None:
             try:
                 libc = ctypes.CDLL(None, use_errno=True)
-                if libc.mlockall(MCL_CURRENT | MCL_FUTURE) != 0:
-                    err = ctypes.get_errno()
-                    why = f"mlockall failed ({os.strerror(err)}): set LimitMEMLOCK=infinity"
+                # MCL_ONFAULT: a new mapping (a thread's stack) is locked page by page as it is touched,
+                # not filled at once under the memory map's lock, which the loop may need meanwhile
+                ok = libc.mlockall(MCL_CURRENT | MCL_FUTURE | MCL_ONFAULT) == 0
+                if not ok and ctypes.get_errno() == errno.EINVAL:  # a kernel before 4.4
+                    ok = libc.mlockall(MCL_CURRENT | MCL_FUTURE) == 0
+                if not ok:
+                    why = f"mlockall failed ({os.strerror(ctypes.get_errno())}): set LimitMEMLOCK=infinity"
                 else:
                     status.memory_locked = True
             except (OSError, AttributeError) as exc:

@@ -15,7 +15,7 @@ from typing import Any
 
 from bridge.control.kinematics import Joints, quat_from_joints
 
-__all__ = ["CSV_HEADER", "Subscription", "TelemetryHub", "csv_row", "joints_deg", "make_record"]
+__all__ = ["CSV_HEADER", "CsvWriter", "Subscription", "TelemetryHub", "csv_row", "joints_deg", "make_record"]
 
 CSV_HEADER = "t,target_pan_deg,target_tilt_deg,goal_pan_deg,goal_tilt_deg,present_pan_deg,present_tilt_deg"
 
@@ -71,6 +71,44 @@ def csv_row(t: float, target: Joints, goal: Joints, present: Joints | None) -> s
         None if present is None else math.degrees(present[1]) + 0.0,
     )
     return ",".join("" if v is None else repr(v) for v in vals)
+
+
+class CsvWriter:
+    """``--telemetry``: every tick's row, formatted and written by a thread of its own. The loop only
+    appends the tick's numbers to a queue (a file write can block on a busy disk's writeback, and the
+    loop must not): the thread writes what is queued every :data:`FLUSH_S` and all of it at :meth:`close`.
+    """
+
+    FLUSH_S = 0.1
+
+    def __init__(self, fh: Any, t0: float = 0.0) -> None:
+        self.fh = fh
+        self.t0 = t0
+        self._rows: deque[tuple[float, Joints, Joints, Joints | None]] = deque()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="telemetry-csv", daemon=True)
+        self._thread.start()
+
+    def add(self, t: float, target: Joints, goal: Joints, present: Joints | None) -> None:
+        self._rows.append((t, target, goal, present))
+
+    def _drain(self) -> None:
+        rows = self._rows
+        out = []
+        while rows:
+            t, target, goal, present = rows.popleft()
+            out.append(csv_row(t - self.t0, target, goal, present) + "\n")
+        if out:
+            self.fh.write("".join(out))
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.FLUSH_S):
+            self._drain()
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(5.0)
+        self._drain()
 
 
 class Subscription:

@@ -62,9 +62,12 @@ def launch(
     wire_timing: bool = False,
     name: str = "dxl",
     extra: Sequence[str] = (),
+    prefix: Sequence[str] = (),
 ) -> Sim:
+    """``prefix``: a command the simulator runs under (``chrt -f 60``: standing in for hardware, which
+    no other work on the machine slows down)."""
     path = where / name
-    args = [COMMAND, "dxl", "--ids", ids, "--baud", str(baud), "--link", str(path), "--seed", "7"]
+    args = [*prefix, COMMAND, "dxl", "--ids", ids, "--baud", str(baud), "--link", str(path), "--seed", "7"]
     if model is not None:
         args += ["--model", model]
     for m in model_of:

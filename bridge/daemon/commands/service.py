@@ -31,6 +31,7 @@ from bridge.clock import Clock
 from bridge.control.events import Event
 from bridge.control.params import Params
 from bridge.daemon.commands.lease import Lease
+from bridge.daemon.commands.limits import TokenBucket
 from bridge.daemon.commands.registry import REGISTRY, CommandSpec, Registry
 from bridge.daemon.commands.schema import Command, MessageError
 from bridge.daemon.commands.ticket import Ticket
@@ -58,6 +59,13 @@ PREPARE_TIMEOUT_S = 120.0
 MAX_OUTSTANDING = 256
 #: Preparations waiting or running at once.
 MAX_PREPARING = 4
+#: Messages taken a second over ALL clients and front ends (and the burst saved up): what the other
+#: threads may cost the interpreter's lock the loop also needs. Each front end also has its own limits.
+REQUESTS_PER_S = 1000.0
+REQUESTS_BURST = 200.0
+#: How old a ``stats`` reply may be when another client asks (the figures are made at most this often,
+#: however many clients ask: a flood of ``stats`` costs one computation per period).
+STATS_MAX_AGE_S = 0.1
 
 
 class SteerItem:
@@ -130,6 +138,9 @@ class CommandService:
         self.bad_messages = 0
         self.refused_steering = 0
         self.busy = 0
+        self._state_cache: tuple[object, str | None, dict[str, Any]] | None = None
+        self._budget = TokenBucket(REQUESTS_PER_S, REQUESTS_BURST, clock.monotonic())
+        self._stats_cache: tuple[float, dict[str, Any]] | None = None
 
     def attach(self, view: DaemonView) -> None:
         """The daemon whose state and figures this service reads (given once, when it is built)."""
@@ -178,9 +189,20 @@ class CommandService:
         self._enqueue(ticket)
         return ticket
 
+    def admit(self) -> float:
+        """Charge one message to the budget of all clients: how long (s) the caller waits before
+        handing it in (0: at once). :meth:`ask` waits itself; a front end that cannot block (the web
+        console's event loop) awaits it."""
+        with self._lock:
+            return self._budget.take(self.clock.monotonic())
+
     def ask(self, message: Any, client: str, timeout: float | None = None) -> dict[str, Any]:
-        """:meth:`submit` and wait for the answer (a front end's own thread). On timeout the request is
-        cancelled, never applied later: ``the daemon did not answer in time``."""
+        """:meth:`submit` and wait for the answer (a front end's own thread), within the budget of all
+        clients (:meth:`admit`). On timeout the request is cancelled, never applied later: ``the daemon
+        did not answer in time``."""
+        wait = self.admit()
+        if wait > 0:
+            self.clock.sleep(wait)
         ticket = self.submit(message, client)
         spec = ticket.spec
         if timeout is None:
@@ -241,9 +263,9 @@ class CommandService:
     def _answer_here(self, command: Command, client: str) -> dict[str, Any]:
         name = command.name
         if name == "state":
-            return {"ok": True, "state": self.view.state_reply()}
+            return {"ok": True, "state": self._state()}
         if name == "stats":
-            return {"ok": True, "stats": self.view.stats_reply()}
+            return {"ok": True, "stats": self._stats()}
         if name == "lease":
             action, force = command.args["action"], bool(command.args["force"])
             now = self.clock.monotonic()
@@ -261,6 +283,28 @@ class CommandService:
         if name == "watch":
             return {"ok": False, "error": "watch: this front end has no telemetry stream"}
         return {"ok": False, "error": f"{name}: not available in this daemon"}
+
+    def _state(self) -> dict[str, Any]:
+        """The ``state`` reply, made once per iteration the loop published, however many clients ask."""
+        published = getattr(self.view, "published", None)
+        holder = self.holder()
+        cached = self._state_cache  # (the published object is held: its identity is not reused)
+        if published is not None and cached is not None and cached[0] is published and cached[1] == holder:
+            return cached[2]
+        state = self.view.state_reply()
+        if published is not None:
+            self._state_cache = (published, holder, state)
+        return state
+
+    def _stats(self) -> dict[str, Any]:
+        """The ``stats`` reply, made at most every :data:`STATS_MAX_AGE_S`."""
+        now = self.clock.monotonic()
+        cached = self._stats_cache
+        if cached is not None and 0.0 <= now - cached[0] < STATS_MAX_AGE_S:
+            return cached[1]
+        stats = self.view.stats_reply()
+        self._stats_cache = (now, stats)
+        return stats
 
     def _enqueue(self, ticket: Ticket) -> None:
         with self._lock:

@@ -58,8 +58,8 @@ CLIENT_PREFIX = "remote:"
 MAX_OPERATORS = 64
 REPLY_TIMEOUT_S = 2.0
 INPUT_QUEUE = 256  # input samples Zenoh holds for the input thread (the newest: a flood drops the oldest)
-INPUT_PER_S = 2000.0  # input messages taken a second, over all operators (a real one sends up to 250)
-OPERATOR_PER_S = 500.0  # ... and per operator; beyond that they are dropped and counted
+INPUT_PER_S = 500.0  # input messages taken a second, over all operators (a real one sends up to 250)
+OPERATOR_PER_S = 300.0  # ... and per operator; beyond that they are dropped and counted
 QUERIES_PER_S = 200.0  # ctl and state queries answered a second
 _NAME_CHARS = frozenset("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789-_.:@")
 
@@ -204,7 +204,7 @@ class GimbalService:
                 return
             if self._closing.is_set():
                 return
-            wait = self._input_rate.take(self.clock.monotonic())
+            wait = max(self._input_rate.take(self.clock.monotonic()), self.service.admit())
             if wait > 0:  # a flood: pause; meanwhile the ring keeps only the newest samples
                 self._closing.wait(min(wait, 0.1))
             self._on_input(sample)

@@ -7,7 +7,8 @@ client goes away. An adapter on the command layer: every request goes through th
 :class:`~bridge.daemon.commands.service.CommandService` under the client's name, so a reply reflects
 the state after the request was applied, and a request that timed out was never applied.
 
-Bounds: at most :data:`MAX_CONNECTIONS` connections (more are refused in one line); each connection may
+Bounds: at most :data:`MAX_CONNECTIONS` connections (more are refused in one line), taken at most
+:data:`ACCEPTS_PER_S` a second; each connection may
 send :data:`LINES_PER_S` lines a second (blank ones included) with a burst of :data:`BURST`, beyond
 which the server stops reading from it for a while (the kernel's buffers then push back on the sender),
 so no client, however fast, costs the loop time; lines are split in linear time.
@@ -45,6 +46,7 @@ MAX_LINE = 64 * 1024
 MAX_CONNECTIONS = 32
 LINES_PER_S = 200.0
 BURST = 400.0
+ACCEPTS_PER_S = 100.0  # new connections taken a second (the kernel's backlog holds the rest meanwhile)
 
 
 class ControlSocketError(DeviceError):
@@ -176,9 +178,14 @@ class ControlSocketServer:
 
     # -- serving ----------------------------------------------------------------------------------------
     def _accept(self) -> None:
+        clock = self.service.clock
+        bucket = TokenBucket(ACCEPTS_PER_S, MAX_CONNECTIONS, clock.monotonic())
         while not self._closing.is_set():
             sock = self._sock
             if sock is None:
+                return
+            wait = bucket.take(clock.monotonic())
+            if wait > 0 and self._closing.wait(wait):
                 return
             try:
                 conn, _ = sock.accept()

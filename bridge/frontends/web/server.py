@@ -371,8 +371,8 @@ class WebConsole:
         sender = asyncio.get_running_loop().create_task(self._sender(page))
         try:
             async for msg in ws:
-                wait = page.bucket.take(self.service.clock.monotonic())
-                if wait > 0:  # too fast: stop reading this page for a while
+                wait = max(page.bucket.take(self.service.clock.monotonic()), self.service.admit())
+                if wait > 0:  # too fast (this page, or all clients): stop reading this page for a while
                     await asyncio.sleep(wait)
                 if msg.type == WSMsgType.TEXT:
                     self._message(page, msg.data)
