@@ -10,8 +10,9 @@ rig writes ``{"t", "pan_deg", "tilt_deg"}`` lines, a rig with a roll joint ``{"t
 written to a temporary name and renamed into place when the recording stops (Ctrl-C included): what was
 recorded is kept, and OUT never holds half a line.
 
-``--by-hand`` teaches instead of steering: torque off on the rig's joints, the pose recorded as you
-move the rig, torque back on at the end holding where it was left (:mod:`bridge.cli.record_by_hand`).
+``--by-hand`` teaches instead of steering: the daemon in teach mode (``Daemon.teach``): torque off on the
+rig's joints (only theirs), the pose recorded as you move the rig, steering refused with the reason, and
+torque back on at the end holding where it was left (goal = present: nothing drops or jumps).
 """
 
 from __future__ import annotations
@@ -118,22 +119,16 @@ def _run(args: argparse.Namespace) -> int:
     )
     if args.on_button is not None:
         recorder.period = None
-    if args.by_hand:
-        from .record_by_hand import run_by_hand
-
-        with atomic_output(out, "OUT") as tmp:
-            lines: list[str] = []
-            try:
-                run_by_hand(args, cfg, recorder.line, lines)
-            finally:
-                tmp.write_text("".join(line + "\n" for line in lines))
-        print(f"bridge record: {len(lines)} keyframes to {args.out}", flush=True)
-        return 0
+    # teaching by hand needs the trackball only for its button (--on-button); steering, it always does
+    hid = args.hid if args.hid is not None else cfg.input.device
+    if args.by_hand and args.on_button is None and args.hid is None:
+        hid = None
     with atomic_output(out, "OUT") as tmp:
         try:
             code = run_daemon(
                 cfg,
-                hid=args.hid if args.hid is not None else cfg.input.device,
+                hid=hid,
+                teach=args.by_hand,
                 duration=args.duration,
                 telemetry=None,
                 summary=None,

@@ -165,9 +165,11 @@ def run_daemon(
     front_ends: list[FrontEnd] | None = None,
     tick_observers: list[Callable[[TickInfo], None]] | None = None,
     on_built: Callable[[DaemonParts], None] | None = None,
+    teach: bool = False,
 ) -> int:
     """Build the daemon (:func:`bridge.daemon.build.build_daemon`), run the loop, close everything.
-    Shared with ``bridge record`` and ``bridge demo``."""
+    Shared with ``bridge record`` (``teach``: the rig limp, moved by hand, until the end) and
+    ``bridge demo``."""
     from bridge.daemon.build import build_daemon
     from bridge.daemon.sdnotify import notifier_from_env
     from bridge.daemon.telemetry import CSV_HEADER, CsvWriter, joints_deg
@@ -217,7 +219,18 @@ def run_daemon(
         log.info("steering (%s)", cfg.source)
         if on_start is not None:
             on_start()
-        result = daemon.run(duration)
+        if teach:
+            daemon.teach()
+            print(
+                "bridge record: teach mode: move the rig by hand (Ctrl-C ends)", file=sys.stderr, flush=True
+            )
+            try:
+                result = daemon.run(duration, shutdown=False)
+            finally:
+                daemon.end_teach()  # torque on where the rig was left, before the shutdown policy
+                daemon.shutdown("hold")
+        else:
+            result = daemon.run(duration)
         result["stop"] = daemon.stop_reason or "duration"
         result["input"] = "none" if parts.source is None else "hidraw"
         st = daemon.state

@@ -112,6 +112,10 @@ class _Control:
     def plan(self) -> Plan | None:
         return self._d.plan
 
+    @property
+    def teaching(self) -> bool:
+        return self._d.teaching
+
     def emit(self, events: tuple[Event, ...] | list[Event]) -> None:
         self._d.router.emit(events)
 
@@ -178,6 +182,8 @@ class Daemon:
         self.observers: tuple[Callable[[TickInfo], None], ...] = tuple(observers)
         self.tolerance = tuple(tolerance)
         self.plan: Plan | None = plan
+        #: teach mode (``bridge record --by-hand``): the bus is limp; steering commands are refused
+        self.teaching = False
         #: real-time: the garbage collector runs here, between ticks with room (``bridge.daemon.realtime``)
         self.collector = collector
         self.stop_reason: str | None = None
@@ -231,6 +237,18 @@ class Daemon:
         self._take_reading(dataclasses.replace(reading, restarted=True))
         self._update(now, [], tick=False, t_input=None)
         return reading
+
+    def teach(self) -> None:
+        """Teach mode: torque off on the rig's joints; the loop goes on reading where the hand moves
+        them (the state's ``present``), and refuses to steer, until :meth:`end_teach`."""
+        self.bus.go_limp()
+        self.teaching = True
+
+    def end_teach(self) -> None:
+        """Torque back on holding where the rig was left (goal = present): nothing drops or jumps."""
+        if self.teaching:
+            self.teaching = False
+            self._take_reading(self.bus.rearm())
 
     # -- the loop -------------------------------------------------------------------------------------
     def run(self, duration: float | None = None, *, shutdown: bool = True) -> dict[str, Any]:

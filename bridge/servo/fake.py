@@ -47,6 +47,7 @@ class FakeServoBus:
         self._fail_reads = 0
         self._t = clock.monotonic()
         self.closed = False
+        self.limp = False  # teach mode (go_limp): goals are not taken
         self._port_back = False
         self._velocity = [0.0] * len(self.joints)
 
@@ -112,7 +113,7 @@ class FakeServoBus:
     def write_goals(self, angles: Sequence[float]) -> bool:
         if len(angles) != len(self.joints):
             raise ValueError(f"expected {len(self.joints)} goals, got {len(angles)}")
-        if not self._connected:
+        if not self._connected or self.limp:
             return False
         self._move()
         sent = []
@@ -172,6 +173,19 @@ class FakeServoBus:
     def torque_off(self) -> None:
         self._move()
         self.torque = [False] * len(self.joints)
+
+    def go_limp(self) -> None:
+        """Teach mode: torque off; goals written meanwhile are ignored (a test moves ``positions``)."""
+        self.torque_off()
+        self.limp = True
+
+    def rearm(self) -> BusReading:
+        """Goals = where the hand left the servos, torque on; the reading says ``restarted``."""
+        self.limp = False
+        self.goals = list(self.positions)
+        self.torque = [True] * len(self.joints)
+        reading = self.read()
+        return BusReading(reading.t, reading.positions, reading.velocities, reading.connected, True)
 
     def close(self) -> None:
         self._connected = False

@@ -110,4 +110,10 @@ class ServoBus(Protocol):
 
     def torque_off(self) -> None: ...
 
+    def go_limp(self) -> None:
+        """Teach mode: torque off on the rig's joints, no goals sent until :meth:`rearm`."""
+
+    def rearm(self) -> BusReading:
+        """End teach mode: goals = present, torque on; the reading says ``restarted``."""
+
     def close(self) -> None: ...

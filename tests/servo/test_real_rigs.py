@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import logging
 import random
+import threading
 from pathlib import Path
 
 import pytest
@@ -202,36 +203,54 @@ def test_check_direction_moves_five_degrees_and_back(
 
 
 def test_teaching_by_hand_lets_go_of_the_rig_only_and_holds_where_it_was_left(start_sim: SimFactory) -> None:
+    # the daemon in teach mode (what `bridge record --by-hand` runs): torque off on the rig's joints
+    # only, the pose read as the hand moves it, steering refused, and torque back on where it was left
     from bridge.cli.record import Recorder
-    from bridge.cli.record_by_hand import HandRecorder
     from bridge.clock import SystemClock
+    from bridge.daemon.inputs import DirectInput
+    from bridge.daemon.loop import Daemon
 
     sim = start_sim(ids="1,2,3")
     with Probe(sim) as p:
         p.set(3, "Torque Enable", 1)  # not one of the rig's joints
     cfg = rig(sim.path, watchdog_ms=100)
     bus = DxlBus.from_config(cfg)
-    line = Recorder(rate=10.0, button=None, has_roll=False).line
-    rec = HandRecorder(bus, SystemClock(), [j.axis for j in cfg.joints], line)
-    rec.start()
+    clock = SystemClock()
+    rec = Recorder(rate=10.0, button=None, has_roll=False)
+    daemon = Daemon(cfg, bus, DirectInput(None, clock), clock, observers=[rec])
+    daemon.open()
+    daemon.teach()
     assert bus.limp
     with Probe(sim) as p:
         assert [p.get(i, "Torque Enable") for i in (1, 2, 3)] == [0, 0, 1]
-    first = json.loads(rec.sample() or "{}")
-    assert (first["pan_deg"], first["tilt_deg"]) == (0.0, 0.0)
+    replies: list[dict[str, object]] = []
+    asker = threading.Thread(
+        target=lambda: replies.append(daemon.service.ask({"cmd": "goto", "pan_deg": 10.0}, "t", timeout=5.0))
+    )
+    asker.start()  # while the loop runs
+    daemon.run(0.15, shutdown=False)
+    asker.join(10.0)
+    assert replies == [
+        {
+            "ok": False,
+            "error": "goto: the rig is being taught by hand (bridge record --by-hand): torque is off; "
+            "nothing moved",
+        }
+    ]
     sim.ctl(cmd="turn", id=1, ticks=341)
     sim.ctl(cmd="turn", id=2, ticks=-114)
-    assert not bus.write_goals([0.0, 0.0])  # nothing is sent while limp
-    second = json.loads(rec.sample() or "{}")
-    assert second["pan_deg"] == pytest.approx(341 * DEG_PER_TICK)
-    assert second["tilt_deg"] == pytest.approx(-114 * DEG_PER_TICK)
-    assert second["t"] > first["t"]
-    rec.finish()
+    daemon.run(0.25, shutdown=False)
+    daemon.end_teach()
+    daemon.shutdown("hold")
+    first, last = json.loads(rec.lines[0]), json.loads(rec.lines[-1])
+    assert (first["pan_deg"], first["tilt_deg"]) == (0.0, 0.0)
+    assert last["pan_deg"] == pytest.approx(341 * DEG_PER_TICK)
+    assert last["tilt_deg"] == pytest.approx(-114 * DEG_PER_TICK)
+    assert last["t"] > first["t"]
     with Probe(sim) as p:
         assert [p.get(i, "Torque Enable") for i in (1, 2, 3)] == [1, 1, 1]
         assert [p.get(i, "Goal Position") for i in (1, 2)] == [2048 + 341, 2048 - 114]
         assert [p.get(i, "Present Position") for i in (1, 2)] == [2048 + 341, 2048 - 114]
-    assert len(rec.lines) == 2
 
 
 def test_record_by_hand_writes_the_keyframes(

@@ -40,6 +40,10 @@ def refusal(cmd: Command, loop: LoopControl) -> str | None:
         return f"{name}: the gimbal holds after a servo fault; send clear_faults to steer again"
     if not loop.bus_ok:
         return f"{name}: the servos are not answering (the bus is down, reconnecting); nothing moved"
+    if loop.teaching:
+        return (
+            f"{name}: the rig is being taught by hand (bridge record --by-hand): torque is off; nothing moved"
+        )
     if not s.started:
         return f"{name}: the servos have not been read yet; nothing moved"
     for ev in cmd.events:

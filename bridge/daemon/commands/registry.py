@@ -63,6 +63,10 @@ class LoopControl(Protocol):
     @property
     def plan(self) -> Plan | None: ...
 
+    @property
+    def teaching(self) -> bool:
+        """The rig is in teach mode (torque off, moved by hand): nothing steers it."""
+
     def emit(self, events: tuple[Event, ...] | list[Event]) -> None:
         """Step these events with this iteration's."""
 
