@@ -1,6 +1,8 @@
 """``bridge ctl``: talk to a running daemon over its control socket.
 
-    bridge ctl [--socket PATH | --config FILE] state | stats | goto --pan DEG --tilt DEG | goto --q W X Y Z
+    bridge ctl [--socket PATH | --config FILE] state | stats
+        | goto --pan DEG --tilt DEG [--speed DEG/S] | goto --q W X Y Z [--speed DEG/S]
+        | rate [--pan DEG/S] [--tilt DEG/S] [--timeout S] | stop
         | home | preset NAME | store NAME | hold [on|off] | recenter | mapping MODE
         | replay FILE [--speed F] [--loop N] [--interp I] | replay-stop | clear-faults
         | lease [status|request|release] [--force]
@@ -40,6 +42,13 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
     g.add_argument("--tilt", type=float, metavar="DEG")
     g.add_argument("--roll", type=float, metavar="DEG")
     g.add_argument("--q", type=float, nargs=4, metavar=("W", "X", "Y", "Z"))
+    g.add_argument("--speed", type=float, metavar="DEG/S", help="glide no faster than this")
+    ra = add_parser(cmds, "rate", help="turn at angular rates (deg/s) until --timeout passes or a stop")
+    ra.add_argument("--pan", type=float, metavar="DEG/S", default=0.0)
+    ra.add_argument("--tilt", type=float, metavar="DEG/S", default=0.0)
+    ra.add_argument("--roll", type=float, metavar="DEG/S")
+    ra.add_argument("--timeout", type=float, metavar="S", help="the deadman (default policy.rate_timeout_s)")
+    add_parser(cmds, "stop", help="stop where it is (a rate, a glide, a replay)")
     add_parser(cmds, "home", help="glide to the home pose")
     for name, what in (("preset", "glide to preset NAME"), ("store", "store the orientation as preset NAME")):
         c = add_parser(cmds, name, help=what)
@@ -82,12 +91,22 @@ def _socket_path(args: argparse.Namespace) -> Path:
 
 def _message(args: argparse.Namespace) -> dict[str, Any]:
     c = args.ctl_command
+    if c == "rate":
+        msg: dict[str, Any] = {"cmd": "rate", "pan_deg_s": args.pan, "tilt_deg_s": args.tilt}
+        if args.roll is not None:
+            msg["roll_deg_s"] = args.roll
+        if args.timeout is not None:
+            msg["timeout_s"] = args.timeout
+        return msg
     if c == "goto":
         if args.q is not None:
             if any(v is not None for v in (args.pan, args.tilt, args.roll)):
                 raise InputError("goto: give --q or --pan/--tilt/--roll, not both")
-            return {"cmd": "goto", "q": list(args.q)}
-        msg: dict[str, Any] = {"cmd": "goto"}
+            msg = {"cmd": "goto", "q": list(args.q)}
+            if args.speed is not None:
+                msg["speed_deg_s"] = args.speed
+            return msg
+        msg = {"cmd": "goto"}
         for key, value in (("pan_deg", args.pan), ("tilt_deg", args.tilt), ("roll_deg", args.roll)):
             if value is not None:
                 if not math.isfinite(value):
@@ -95,6 +114,8 @@ def _message(args: argparse.Namespace) -> dict[str, Any]:
                 msg[key] = value
         if len(msg) == 1:
             raise InputError("goto: give --pan and/or --tilt (degrees), or --q W X Y Z")
+        if args.speed is not None:
+            msg["speed_deg_s"] = args.speed
         return msg
     if c in ("preset", "store"):
         return {"cmd": c, "name": args.name}
@@ -135,7 +156,9 @@ def _run(args: argparse.Namespace) -> int:
     if args.ctl_command == "watch":
         return _watch(path, args)
     msg = _message(args)
-    with CtlClient(path) as client:  # CtlConnectionError is a DeviceError: exit 1
+    # a replay's tour is read and checked before the answer: a long one takes seconds
+    timeout = 130.0 if msg.get("cmd") == "replay" else 5.0
+    with CtlClient(path, timeout=timeout) as client:  # CtlConnectionError is a DeviceError: exit 1
         reply = client.request(msg)
     if not reply.get("ok"):
         raise InputError(str(reply.get("error", "the daemon refused the request")))

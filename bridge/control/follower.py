@@ -84,9 +84,14 @@ def follow(
         v_new = _respect_limits(p, v, v_new, want, dt, max_accel, lo, hi)
     elif land:
         return tuple(target), tuple(v_new)
+    # rounding guard: never above the speed bound -- or, when the bound has just been lowered below the
+    # speed (a goto with a lower speed), above the speed it had: braking down to a lower bound is the
+    # acceleration-bounded step's job (v_new lies between v and the wanted velocity, so it never exceeds
+    # the larger of the two), and a clamp here would brake harder than the acceleration bound
     vn = math.hypot(*v_new)
-    if vn > max_speed:  # rounding guard: never above the speed bound
-        v_new = [c * (max_speed / vn) for c in v_new]
+    bound = max(max_speed, math.hypot(*v))
+    if vn > bound:
+        v_new = [c * (bound / vn) for c in v_new]
     new = [x + c * dt for x, c in zip(p, v_new, strict=True)]
     if lo is not None and hi is not None:  # rounding guard, for axes that were inside
         new = [min(max(x, a), b) if a <= x0 <= b else x for x, x0, a, b in zip(new, p, lo, hi, strict=True)]

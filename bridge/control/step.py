@@ -412,13 +412,10 @@ class _Step:
             self.stop_here()  # the deadman: the sender went quiet
 
     def max_speed(self, dt: float) -> float:
-        """The speed bound of this step: ``max_speed``, or a goto's lower speed, approached from the
-        current speed within the acceleration bound (a lower speed never brakes harder than that)."""
+        """The speed bound of this step: ``max_speed``, or a goto's lower speed (reached from a higher
+        speed within the acceleration bound: the follower brakes to it, it does not clamp to it)."""
         p, s = self.p, self.s
-        if s.speed_cap is None:
-            return p.max_speed
-        now = math.hypot(*s.velocity)
-        return min(p.max_speed, max(s.speed_cap, now - p.max_accel * dt))
+        return p.max_speed if s.speed_cap is None else min(p.max_speed, s.speed_cap)
 
 
 def _bits(mask: int) -> Iterable[int]:
