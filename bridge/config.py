@@ -660,6 +660,12 @@ class RotatorConfig:
     )
 
 
+def _check_mavlink_url(url: str) -> str | None:
+    if url and (url != url.strip() or any(c.isspace() for c in url)):
+        return f"{url!r} has spaces (give udpin:HOST:PORT, udpout:..., tcp:..., tcpin:... or DEVICE[,BAUD])"
+    return None
+
+
 def _check_signing_key_file(path: str) -> str | None:
     if path and (path != path.strip() or "\n" in path):
         return f"{path!r} is not a file path"
@@ -671,11 +677,25 @@ class MavlinkConfig:
     """``[mavlink]``: the MAVLink Gimbal Protocol v2 server (``docs/mavlink.md``); on with
     ``bridge run --mavlink URL``."""
 
+    url: str = _f(
+        "",
+        "the link: udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT or DEVICE[,BAUD]; "
+        "empty: off unless --mavlink",
+        check=_check_mavlink_url,
+    )
     system_id: int = _f(1, "MAVLink system id of the rig", lo=1, hi=255)
     component_id: int = _f(154, "MAVLink component id of the rig (154: MAV_COMP_ID_GIMBAL)", lo=1, hi=255)
     heartbeat_hz: float = _f(1.0, "HEARTBEAT rate", unit="Hz", lo=0.1, hi=50.0)
     attitude_status_hz: float = _f(10.0, "GIMBAL_DEVICE_ATTITUDE_STATUS rate", unit="Hz", lo=0.1, hi=200.0)
     manager_status_hz: float = _f(5.0, "GIMBAL_MANAGER_STATUS rate", unit="Hz", lo=0.1, hi=50.0)
+    controller_timeout_s: float = _f(
+        3.0,
+        "a controller not heard from this long (its heartbeats included) loses gimbal control, and a "
+        "rate it holds ends",
+        unit="s",
+        lo=0.5,
+        hi=3600.0,
+    )
     signing_key_file: str = _f(
         "",
         "MAVLink 2 signing: file with the passphrase (key = its SHA-256, as MAVProxy's `signing setup`); "

@@ -20,7 +20,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from . import _remote_opts, _web_opts
+from . import _mavlink_opts, _remote_opts, _web_opts
 from ._one_line import add_parser
 from ._paths import atomic_output, check_output_path
 from ._rig import add_rig_args, handle_signals, load_rig_config, positive_float, write_summary
@@ -67,8 +67,12 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
 
 #: The front ends beside the control socket (``_services``: remote operation, the web console): their
 #: option hooks add options to ``bridge run``, their service hooks return the front end to start.
-OPTION_HOOKS: list[OptionHook] = [_remote_opts.add_run_options, _web_opts.add_options]
-SERVICE_HOOKS: list[ServiceHook] = [_remote_opts.remote_service, _web_opts.service]
+OPTION_HOOKS: list[OptionHook] = [
+    _remote_opts.add_run_options,
+    _web_opts.add_options,
+    _mavlink_opts.add_options,
+]
+SERVICE_HOOKS: list[ServiceHook] = [_remote_opts.remote_service, _web_opts.service, _mavlink_opts.service]
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -119,6 +123,7 @@ def with_options(args: argparse.Namespace, cfg: Any) -> Any:
 
         remote = remote_config(args, cfg)
         cfg = dataclasses.replace(cfg, remote=dataclasses.replace(remote, key=args.remote))
+    cfg = _mavlink_opts.with_option(args, cfg)
     return cfg
 
 

@@ -11,8 +11,11 @@ What it does (``docs/mavlink.md``):
 - Messages for another system or component (``target_system`` / ``target_component`` neither 0 nor
   the rig's) are not for the rig: ignored, no ACK.
 - MAV_CMD_REQUEST_MESSAGE (512) for GIMBAL_MANAGER_INFORMATION (280), GIMBAL_MANAGER_STATUS (281),
-  GIMBAL_DEVICE_INFORMATION (283), GIMBAL_DEVICE_ATTITUDE_STATUS (285) or HEARTBEAT (0): COMMAND_ACK
-  ACCEPTED, then the message; another message id: DENIED. Anyone may ask (it moves nothing).
+  GIMBAL_DEVICE_INFORMATION (283), GIMBAL_DEVICE_ATTITUDE_STATUS (285), HEARTBEAT (0) or SYS_STATUS (1,
+  the link's error counters, :attr:`GimbalManager.link_counts`): COMMAND_ACK ACCEPTED, then the
+  message; another message id: DENIED. Anyone may ask (it moves nothing).
+- MAV_CMD_SET_MESSAGE_INTERVAL (511, as QGroundControl sends it) for 281 or 285: param2 the interval in
+  us (0: the configured rate, -1: off, else 0.1-50 Hz), ACCEPTED; another message or interval: DENIED.
 - Control: GIMBAL_MANAGER_STATUS reports the primary and secondary controller ``(sysid, compid)``, 0/0
   at start. MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE (1001) sets them, each of the four params: -1
   unchanged, -2 the sender's own id, -3 released (0) if the sender holds that role, 0-255 that id;
@@ -48,6 +51,7 @@ __all__ = [
     "MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE",
     "MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW",
     "MAV_CMD_REQUEST_MESSAGE",
+    "MAV_CMD_SET_MESSAGE_INTERVAL",
     "MAV_RESULT_ACCEPTED",
     "MAV_RESULT_DENIED",
     "MAV_RESULT_TEMPORARILY_REJECTED",
@@ -57,6 +61,7 @@ __all__ = [
     "Reaction",
 ]
 
+MAV_CMD_SET_MESSAGE_INTERVAL = 511
 MAV_CMD_REQUEST_MESSAGE = 512
 MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW = 1000
 MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE = 1001
@@ -66,6 +71,7 @@ MAV_RESULT_DENIED = 2
 MAV_RESULT_UNSUPPORTED = 3
 
 MSG_HEARTBEAT = 0
+MSG_SYS_STATUS = 1
 MSG_GIMBAL_MANAGER_INFORMATION = 280
 MSG_GIMBAL_MANAGER_STATUS = 281
 MSG_GIMBAL_DEVICE_INFORMATION = 283
@@ -77,6 +83,9 @@ FLAG_YAW_LOCK = 16
 FLAG_YAW_IN_EARTH_FRAME = 64
 
 _UNCHANGED, _SELF, _RELEASE = -1, -2, -3
+
+#: The broadcast rates a ground station may ask for with MAV_CMD_SET_MESSAGE_INTERVAL (Hz).
+INTERVAL_HZ = (0.1, 50.0)
 
 
 @dataclass(frozen=True)
@@ -115,13 +124,15 @@ class Reaction:
 
 @dataclass
 class Cadence:
-    """A periodic broadcast at ``hz``: :meth:`due` is true once per period (pure: the caller gives
-    the time). The first call is due at once."""
+    """A periodic broadcast at ``hz`` (0: off): :meth:`due` is true once per period (pure: the caller
+    gives the time). The first call is due at once."""
 
     hz: float
     next_at: float | None = None
 
     def due(self, now: float) -> bool:
+        if self.hz <= 0.0:
+            return False
         if self.next_at is not None and now < self.next_at:
             return False
         period = 1.0 / self.hz
@@ -146,6 +157,7 @@ class GimbalManager:
     identity: out.GimbalIdentity = field(default_factory=out.GimbalIdentity)
     primary: tuple[int, int] = (0, 0)
     secondary: tuple[int, int] = (0, 0)
+    link_counts: out.LinkCounts = field(default_factory=out.LinkCounts)
 
     def __post_init__(self) -> None:
         self._heartbeat = Cadence(self.heartbeat_hz)
@@ -213,6 +225,8 @@ class GimbalManager:
         ack = (command, sysid, compid)
         if command == MAV_CMD_REQUEST_MESSAGE:
             return self._request_message(p[0], ack, pose, time_boot_ms)
+        if command == MAV_CMD_SET_MESSAGE_INTERVAL:
+            return self._message_interval(p[0], p[1], ack)
         if command not in (MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE):
             return Reaction(ack=ack, result=MAV_RESULT_UNSUPPORTED, why=f"command {command} unsupported")
         if not self.may_steer(sysid, compid):
@@ -243,9 +257,33 @@ class GimbalManager:
             msg = out.attitude_status(pose, time_boot_ms)
         elif wanted == MSG_HEARTBEAT:
             msg = out.heartbeat()
+        elif wanted == MSG_SYS_STATUS:
+            msg = out.sys_status(self.link_counts)
         else:
             return Reaction(ack=ack, result=MAV_RESULT_DENIED, why=f"message {wanted!r} not offered")
         return Reaction(ack=ack, then=(msg,), why=f"message {int(wanted)}")
+
+    def _message_interval(self, wanted: float, interval_us: float, ack: tuple[int, int, int]) -> Reaction:
+        if wanted == MSG_GIMBAL_MANAGER_STATUS:
+            cadence, default = self._status, self.manager_status_hz
+        elif wanted == MSG_GIMBAL_DEVICE_ATTITUDE_STATUS:
+            cadence, default = self._attitude, self.attitude_status_hz
+        else:
+            return Reaction(ack=ack, result=MAV_RESULT_DENIED, why=f"no interval for message {wanted!r}")
+        if interval_us == 0.0:
+            hz = default
+        elif interval_us == -1.0:
+            hz = 0.0
+        elif (
+            math.isfinite(interval_us)
+            and interval_us > 0.0
+            and (INTERVAL_HZ[0] <= 1e6 / interval_us <= INTERVAL_HZ[1])
+        ):
+            hz = 1e6 / interval_us
+        else:
+            return Reaction(ack=ack, result=MAV_RESULT_DENIED, why=f"interval {interval_us!r} us")
+        cadence.hz = hz
+        return Reaction(ack=ack, why=f"message {int(wanted)} at {hz:g} Hz")
 
     def _configure(
         self, p: list[float], sysid: int, compid: int, ack: tuple[int, int, int], time_boot_ms: int
@@ -331,15 +369,31 @@ class GimbalManager:
         """GIMBAL_MANAGER_STATUS now."""
         return out.manager_status(time_boot_ms, self.primary, self.secondary)
 
-    def periodic(self, now: float, pose: Pose | None, time_boot_ms: int, failure_flags: int = 0) -> list[Any]:
-        """The broadcasts due at ``now`` (s, any monotonic origin): HEARTBEAT at ``heartbeat_hz``,
-        GIMBAL_MANAGER_STATUS at ``manager_status_hz``, GIMBAL_DEVICE_ATTITUDE_STATUS at
-        ``attitude_status_hz``. Nothing before the rig can answer (``pose`` None)."""
+    def next_due(self) -> float:
+        """When :meth:`periodic` has a broadcast due next (``-inf``: at once)."""
+        due = math.inf
+        for cadence in (self._heartbeat, self._status, self._attitude):
+            if cadence.hz > 0.0:
+                due = min(due, -math.inf if cadence.next_at is None else cadence.next_at)
+        return due
+
+    def periodic(
+        self,
+        now: float,
+        pose: Pose | None,
+        time_boot_ms: int,
+        failure_flags: int = 0,
+        system_status: int = out.MAV_STATE_ACTIVE,
+    ) -> list[Any]:
+        """The broadcasts due at ``now`` (s, any monotonic origin): HEARTBEAT at ``heartbeat_hz`` (with
+        ``system_status``, MAV_STATE_*), GIMBAL_MANAGER_STATUS at ``manager_status_hz``,
+        GIMBAL_DEVICE_ATTITUDE_STATUS at ``attitude_status_hz`` (with ``failure_flags``). Nothing before
+        the rig can answer (``pose`` None)."""
         if pose is None:
             return []
         sent: list[Any] = []
         if self._heartbeat.due(now):
-            sent.append(out.heartbeat())
+            sent.append(out.heartbeat(system_status))
         if self._status.due(now):
             sent.append(self.status_message(time_boot_ms))
         if self._attitude.due(now):

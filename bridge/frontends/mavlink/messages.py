@@ -1,6 +1,7 @@
 """The MAVLink messages the rig sends, built with pymavlink's generated ``common`` dialect (MAVLink 2)
 from plain values: HEARTBEAT, GIMBAL_MANAGER_INFORMATION (280), GIMBAL_MANAGER_STATUS (281),
-GIMBAL_DEVICE_INFORMATION (283), GIMBAL_DEVICE_ATTITUDE_STATUS (285) and COMMAND_ACK (77).
+GIMBAL_DEVICE_INFORMATION (283), GIMBAL_DEVICE_ATTITUDE_STATUS (285), COMMAND_ACK (77) and, on request,
+SYS_STATUS (1) with the link's error counters.
 
 The rig is ONE component that is both gimbal manager and gimbal device, so ``gimbal_device_id`` is 1
 in every message (MAVLink: 1-6 where manager and device share a component). Limits are radians in
@@ -27,6 +28,7 @@ __all__ = [
     "DEVICE_ID",
     "INSTALL_HINT",
     "GimbalIdentity",
+    "LinkCounts",
     "attitude_status",
     "cap_flags",
     "command_ack",
@@ -35,6 +37,7 @@ __all__ = [
     "heartbeat",
     "manager_information",
     "manager_status",
+    "sys_status",
 ]
 
 #: ``gimbal_device_id`` of the rig's one gimbal (manager and device are one component).
@@ -57,6 +60,10 @@ GIMBAL_CAP_HAS_PITCH_AXIS = 32
 GIMBAL_CAP_HAS_YAW_AXIS = 256
 GIMBAL_DEVICE_FLAGS_YAW_IN_VEHICLE_FRAME = 32
 GIMBAL_MANAGER_FLAGS_YAW_IN_VEHICLE_FRAME = 32
+GIMBAL_DEVICE_ERROR_FLAGS_AT_PITCH_LIMIT = 2
+GIMBAL_DEVICE_ERROR_FLAGS_AT_YAW_LIMIT = 4
+GIMBAL_DEVICE_ERROR_FLAGS_MOTOR_ERROR = 32
+GIMBAL_DEVICE_ERROR_FLAGS_COMMS_ERROR = 128
 
 
 def dialect() -> ModuleType:
@@ -81,6 +88,18 @@ class GimbalIdentity:
     firmware_version: int = 0
     hardware_version: int = 0
     uid: int = 0
+
+
+@dataclass(frozen=True)
+class LinkCounts:
+    """What the link took in: frames decoded, frames dropped as malformed (bad framing, length or
+    checksum), frames refused for their signature (unsigned, or signed with another key or an old
+    timestamp, while signing is on), and messages dropped beyond the per-peer rate."""
+
+    received: int = 0
+    malformed: int = 0
+    refused_signature: int = 0
+    over_rate: int = 0
 
 
 def cap_flags(limits: Limits) -> int:
@@ -168,6 +187,20 @@ def attitude_status(pose: Pose, time_boot_ms: int, failure_flags: int = 0) -> An
     )
 
 
+def sys_status(counts: LinkCounts) -> Any:
+    """SYS_STATUS (1), sent on request: no sensors and no battery (UINT16_MAX / -1: not sent);
+    ``errors_comm`` the malformed frames received, ``drop_rate_comm`` their share of all frames in
+    c% (0-10000), ``errors_count1`` the frames refused for their signature, ``errors_count2`` the
+    messages dropped beyond the rate (each saturating at 65535)."""
+    c = dialect()
+    total = counts.received + counts.malformed + counts.refused_signature
+    drop = 0 if total == 0 else round(10000 * counts.malformed / total)
+    return c.MAVLink_sys_status_message(
+        0, 0, 0, 0, 0xFFFF, -1, -1, drop, _u16(counts.malformed), _u16(counts.refused_signature),
+        _u16(counts.over_rate), 0, 0,
+    )  # fmt: skip
+
+
 def command_ack(command: int, result: int, target_system: int, target_component: int) -> Any:
     """COMMAND_ACK of ``command`` with ``result`` (MAV_RESULT_*), to the sender."""
     c = dialect()
@@ -176,6 +209,10 @@ def command_ack(command: int, result: int, target_system: int, target_component:
 
 def _ms(t: int) -> int:
     return int(t) & 0xFFFF_FFFF
+
+
+def _u16(n: int) -> int:
+    return min(max(int(n), 0), 0xFFFF)
 
 
 def _name(text: str) -> bytes:

@@ -223,7 +223,7 @@ def test_commands_for_others_are_ignored_and_unknown_ones_unsupported() -> None:
     assert g.handle(command_long(512, 280, target=(1, 1)), POSE, 0).ignored
     assert acks(g.handle(command_long(512, 280, target=(0, 0)), POSE, 0)) == [(512, 0)]
     assert acks(g.handle(command_long(205, 1, 2, 3), POSE, 0)) == [(205, 3)]  # DO_MOUNT_CONTROL
-    assert acks(g.handle(command_long(511, 285, 1e5), POSE, 0)) == [(511, 3)]  # SET_MESSAGE_INTERVAL
+    assert acks(g.handle(command_long(511, 285, 1e5), POSE, 0)) == [(511, 0)]  # SET_MESSAGE_INTERVAL 10 Hz
     assert g.handle(wire(c.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3)), POSE, 0).ignored
 
 
