@@ -514,7 +514,8 @@ class MavlinkServer:
     def _timers(self, now: float) -> None:
         for seq, (ticket, deadline) in list(self._pending.items()):
             if now >= deadline:
-                self._timed_out.add(seq)
+                del self._pending[seq]
+                self._timed_out.add(seq)  # before the cancel: it posts the reply
                 if not ticket.cancel("the daemon did not answer in time; nothing was done"):
                     self._timed_out.discard(seq)  # claimed just now: its answer follows
         self._refresh(now)
