@@ -35,6 +35,7 @@ HARNESSES = (
     "keyframes",
     "messages",
     "recording",
+    "mavlink",
 )
 #: Longest input per harness (libFuzzer's -max_len): a packet stream, a descriptor, a file, a session.
 MAX_LEN = {
@@ -48,6 +49,7 @@ MAX_LEN = {
     "keyframes": 16384,
     "messages": 8192,
     "recording": 16384,
+    "mavlink": 4096,
 }
 #: libFuzzer's status lines (``DONE`` at the end; a run a finding stopped ends on its last ``NEW``)
 _STATUS = re.compile(

@@ -25,8 +25,8 @@ SECONDS = 2
 
 def test_every_harness_is_run() -> None:
     assert HARNESSES == [
-        "config", "decode", "descriptor", "descriptor_file", "keyframes", "messages", "recording",
-        "rotctld", "sim_bus", "sim_parser", "status", "visca",
+        "config", "decode", "descriptor", "descriptor_file", "keyframes", "mavlink", "messages",
+        "recording", "rotctld", "sim_bus", "sim_parser", "status", "visca",
     ]  # fmt: skip
 
 

@@ -104,6 +104,7 @@ class _Stream:
         self.paused_until = 0.0
         self.on_close = on_close
         self.closed = False
+        self.registered = 0  # the events the selector has for it
         peer._send = self.send
 
     def fileno(self) -> int:
@@ -322,7 +323,7 @@ class Link:
         os.set_blocking(fd, False)
         stream = _Stream(self, fd, sock, Peer(name, self._parser(), last_heard=self._clock()), on_close)
         self._streams.append(stream)
-        self._sel.register(stream, stream.events(), stream)
+        self._update(stream)
         log.info("MAVLink: %s connected", name)
         return stream
 
@@ -518,21 +519,23 @@ class Link:
         self._reconnect_at = now + self._backoff
 
     def _update(self, stream: _Stream) -> None:
-        if stream.closed:
-            return
+        """Register what ``stream`` waits for now (reading unless paused, writing while output waits)."""
         events = stream.events()
-        try:
-            if events:
-                self._sel.modify(stream, events, stream)
-            else:
-                self._sel.unregister(stream)
-        except KeyError:
-            if events:
-                self._sel.register(stream, events, stream)
+        if stream.closed or events == stream.registered:
+            return
+        if stream.registered and events:
+            self._sel.modify(stream, events, stream)
+        elif events:
+            self._sel.register(stream, events, stream)
+        else:
+            self._sel.unregister(stream)
+        stream.registered = events
 
     def _forget(self, stream: _Stream) -> None:
-        with contextlib.suppress(KeyError, ValueError, OSError):
-            self._sel.unregister(stream)
+        if stream.registered:
+            with contextlib.suppress(KeyError, ValueError, OSError):
+                self._sel.unregister(stream)
+            stream.registered = 0
         if stream in self._streams:
             self._streams.remove(stream)
 

@@ -97,6 +97,7 @@ _MAX_WAIT_S = 0.5
 _MAX_HEARD = 256
 _IFLAG_SIGNED = 0x01
 _LOGGED_BAD_FRAMES = 3  # per peer, at warning; then at debug
+_LOGGED_ERRORS = 3  # unexpected errors with their traceback; then at debug
 
 
 def client_name(url: MavlinkUrl) -> str:
@@ -188,6 +189,7 @@ class MavlinkServer:
         self.over_rate = 0
         self.refused_commands = 0
         self.sent = 0
+        self.errors = 0
 
     # -- lifecycle --------------------------------------------------------------------------------
     @property
@@ -244,7 +246,11 @@ class MavlinkServer:
                 self._drain()
                 self._timers(self._clock())
             except Exception:  # never let one bad message or peer end the server
-                log.exception("MAVLink: unexpected error (the server goes on)")
+                self.errors += 1
+                if self.errors <= _LOGGED_ERRORS:
+                    log.exception("MAVLink: unexpected error (the server goes on)")
+                else:
+                    log.debug("MAVLink: unexpected error", exc_info=True)
                 self._stop.wait(0.05)
 
     def _post(self, job: Callable[[], None]) -> None:

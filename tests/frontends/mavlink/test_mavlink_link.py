@@ -260,3 +260,54 @@ def test_close_ends_the_thread_and_frees_the_port() -> None:
     assert not thread.is_alive()
     with pytest.raises(ConnectionRefusedError):
         socket.create_connection(("127.0.0.1", port), timeout=WAIT).close()
+
+
+class _View:
+    """What the server reads of a daemon whose servos were not read yet (``present`` None)."""
+
+    def __init__(self) -> None:
+        from bridge.control.params import Params
+
+        self.params = Params()
+        self.present: tuple[float, float, float] | None = None
+
+    def pose(self) -> Any:
+        from bridge.daemon.view import Pose
+
+        lim = self.params.limits
+        return Pose(
+            0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), self.present, (0.0, 0.0, 0.0), lim, False, True, False
+        )
+
+
+class _Service:
+    def __init__(self) -> None:
+        from bridge.clock import SystemClock
+
+        self.clock = SystemClock()
+        self.view = _View()
+
+    def holder(self) -> None:
+        return None
+
+
+def test_no_heartbeat_before_the_rig_can_answer() -> None:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as gcs_sock:
+        gcs_sock.bind(("127.0.0.1", 0))
+        port = gcs_sock.getsockname()[1]
+        service = _Service()
+        server = MavlinkServer(
+            service,  # type: ignore[arg-type]
+            Config().mavlink,
+            parse_mavlink_url(f"udpout:127.0.0.1:{port}"),
+            lease_ttl=5.0,
+        )
+        server.start()
+        try:
+            gcs = Station(gcs_sock, send_to=("127.0.0.1", port))
+            gcs.none("HEARTBEAT", span=0.5)  # udpout sends from the start, but not before a reading
+            service.view.present = (0.1, 0.0, 0.0)
+            hb = gcs.recv("HEARTBEAT")
+            assert (hb.type, hb.get_srcSystem(), hb.get_srcComponent()) == (26, 1, 154)
+        finally:
+            server.close()
