@@ -70,7 +70,7 @@ class LoopView:
         bus: ServoBus,
         connected: Callable[[], bool | None],
         holder: Callable[[], str | None],
-        counters: Callable[[], dict[str, int]],
+        counters: Callable[[], dict[str, Any]],
         now: Callable[[], float],
         initial: Published,
     ) -> None:

@@ -25,7 +25,7 @@ from __future__ import annotations
 import logging
 import threading
 from collections.abc import Callable, Sequence
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 from bridge.clock import Clock
 from bridge.control.events import Event
@@ -37,6 +37,9 @@ from bridge.daemon.commands.schema import Command, MessageError
 from bridge.daemon.commands.ticket import Ticket
 from bridge.daemon.inbox import Inbox
 from bridge.daemon.telemetry import Subscription, TelemetryHub
+
+if TYPE_CHECKING:
+    from bridge.daemon.view import Pose
 
 log = logging.getLogger(__name__)
 
@@ -96,6 +99,9 @@ class DaemonView(Protocol):
     def record(self) -> dict[str, Any]:
         """The newest telemetry record."""
 
+    def pose(self) -> Pose:
+        """Where the gimbal is and is going (rad): what protocol servers answer inquiries with."""
+
 
 class Job(Protocol):
     def cancel(self) -> None: ...
@@ -140,6 +146,7 @@ class CommandService:
         self.busy = 0
         self._state_cache: tuple[object, str | None, dict[str, Any]] | None = None
         self._budget = TokenBucket(REQUESTS_PER_S, REQUESTS_BURST, clock.monotonic())
+        self._reports: dict[str, Callable[[], dict[str, int]]] = {}
         self._stats_cache: tuple[float, dict[str, Any]] | None = None
 
     def attach(self, view: DaemonView) -> None:
@@ -239,14 +246,23 @@ class CommandService:
     def holder(self) -> str | None:
         return self.lease.holder_at(self.clock.monotonic())
 
-    def counters(self) -> dict[str, int]:
+    def report(self, name: str, counters: Callable[[], dict[str, int]]) -> None:
+        """A front end's own counters (packets dropped, malformed, over its rate) in the ``stats``
+        reply, under ``frontends.NAME``."""
         with self._lock:
-            return {
+            self._reports[name] = counters
+
+    def counters(self) -> dict[str, Any]:
+        with self._lock:
+            reports = dict(self._reports)
+            out: dict[str, Any] = {
                 "messages": self.messages,
                 "bad_messages": self.bad_messages,
                 "refused_steering": self.refused_steering,
                 "busy": self.busy,
             }
+        out["frontends"] = {name: fn() for name, fn in sorted(reports.items())}
+        return out
 
     def close(self) -> None:
         """Cancel what is still being prepared (the daemon stops)."""

@@ -59,7 +59,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, cast
+from typing import TYPE_CHECKING, Any
 
 from bridge.config import MavlinkConfig
 from bridge.daemon.commands.limits import TokenBucket
@@ -80,7 +80,6 @@ from bridge.frontends.mavlink.url import MavlinkUrl
 from bridge.frontends.steering import Limits, Pose, Rate
 
 if TYPE_CHECKING:
-    from bridge.daemon.view import LoopView
     from bridge.daemon.view import Pose as LoopPose
 
 log = logging.getLogger(__name__)
@@ -145,7 +144,7 @@ class MavlinkServer:
         self.accept_unsigned = accept_unsigned
         self._clock = service.clock.monotonic
         self._dialect = out.dialect()
-        self._view = cast("LoopView", service.view)
+        self._view = service.view
         self.manager = GimbalManager(
             config.system_id,
             config.component_id,
@@ -201,6 +200,7 @@ class MavlinkServer:
         """Open the link (:class:`~bridge.frontends.mavlink.link.LinkError`, exit 1, when it cannot
         be) and start serving."""
         self.link.open()
+        self.service.report("mavlink", self.counters)
         self._thread = threading.Thread(target=self._run, name="mavlink", daemon=True)
         self._thread.start()
         log.info(
@@ -211,6 +211,17 @@ class MavlinkServer:
             self.client,
             ", signed" if self.signing_key is not None else "",
         )
+
+    def counters(self) -> dict[str, int]:
+        """The link's counters, as the ``stats`` reply shows them under ``frontends.mavlink``."""
+        return {
+            "received": self.received,
+            "sent": self.sent,
+            "malformed": self.malformed,
+            "refused_signature": self.refused_signature,
+            "over_rate": self.over_rate,
+            "refused_commands": self.refused_commands,
+        }
 
     def close(self) -> None:
         """Stop serving (within milliseconds) and close the link; the lease is given back."""

@@ -290,6 +290,9 @@ class _Service:
     def holder(self) -> None:
         return None
 
+    def report(self, name: str, counters: object) -> None:
+        """The stats reply's front-end counters: not asked for here."""
+
 
 def test_no_heartbeat_before_the_rig_can_answer() -> None:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as gcs_sock:
