@@ -80,6 +80,9 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
         action="store_true",
         help="use the in-process fake trackball even when umockdev-run is installed",
     )
+    from .run import add_realtime_arg
+
+    add_realtime_arg(p)  # the daemon's loop under SCHED_FIFO, as bridge run --realtime
     p.set_defaults(func=_run)
 
 
@@ -170,6 +173,11 @@ def _run(args: argparse.Namespace) -> int:
         from bridge.config import Config, dump_config
 
         cfg = demo_config(Config(), link, tmp / "control.sock")
+        if args.realtime is not None:
+            import dataclasses
+
+            daemon = dataclasses.replace(cfg.daemon, realtime_priority=args.realtime)
+            cfg = dataclasses.replace(cfg, daemon=daemon)
         config_file = tmp / "demo.toml"
         config_file.write_text(dump_config(cfg))
         telemetry = tmp / "telemetry.csv"
