@@ -142,6 +142,9 @@ class _Page:
     dragging: bool = False  # its last ball message was down or move
     steered: bool = False  # it sent something that takes the lease
     bucket: TokenBucket | None = None
+    #: read-only messages (state, stats, lease) sent after ones the loop has not answered yet: answered
+    #: after those, so that a page's replies come in the order of its messages and reflect them
+    deferred: deque[tuple[Any, Any, str | None]] = field(default_factory=deque)
 
 
 @dataclass
@@ -486,10 +489,21 @@ class WebConsole:
         registry = self.service.registry
         if isinstance(cmd, str) and cmd in registry and registry.get(cmd).steers:
             page.steered = True
+        name = cmd if isinstance(cmd, str) else None
+        if (
+            page.in_flight
+            and isinstance(cmd, str)
+            and cmd in registry
+            and registry.get(cmd).where == "service"
+        ):
+            page.deferred.append((msg, ident, name))
+            return
+        self._submit(page, msg, ident, name)
+
+    def _submit(self, page: _Page, msg: Any, ident: Any, name: str | None) -> None:
         page.in_flight += 1
         loop = self._loop
         assert loop is not None
-        name = cmd if isinstance(cmd, str) else None
 
         def on_reply(reply: dict[str, Any]) -> None:  # the daemon's thread: hand over, never wait
             with contextlib.suppress(RuntimeError):  # the console's loop is closed: nobody to tell
@@ -499,6 +513,11 @@ class WebConsole:
 
     def _answered(self, page: _Page, ident: Any, cmd: str | None, reply: dict[str, Any]) -> None:
         page.in_flight -= 1
+        self._reply(page, ident, cmd, reply)
+        while page.deferred and not page.in_flight:
+            self._submit(page, *page.deferred.popleft())
+
+    def _reply(self, page: _Page, ident: Any, cmd: str | None, reply: dict[str, Any]) -> None:
         ok = bool(reply.get("ok"))
         if cmd == "ball" and not ok:
             page.dragging = False  # refused (the lease): this page is not steering
