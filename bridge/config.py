@@ -309,7 +309,7 @@ class MotionConfig:
         3.0, "replay: how long to wait for the servos to arrive at the end", unit="s", lo=0.0, hi=600.0
     )
     home_pan_deg: float = _f(0.0, "pan of the home pose", unit="deg", lo=-92160.0, hi=92160.0)
-    home_tilt_deg: float = _f(0.0, "tilt of the home pose", unit="deg", lo=-90.0, hi=90.0)
+    home_tilt_deg: float = _f(0.0, "tilt of the home pose", unit="deg", lo=-180.0, hi=180.0)
     home_at_start: bool = _f(False, "glide to the home pose at start (else start where the servos are)")
 
 
@@ -366,7 +366,7 @@ class PresetConfig:
     """``[presets.NAME]``: a named pose to recall."""
 
     pan_deg: float = _f(0.0, "pan of the preset", unit="deg", lo=-92160.0, hi=92160.0)
-    tilt_deg: float = _f(0.0, "tilt of the preset", unit="deg", lo=-90.0, hi=90.0)
+    tilt_deg: float = _f(0.0, "tilt of the preset", unit="deg", lo=-180.0, hi=180.0)
     roll_deg: float = _f(0.0, "roll of the preset (three-axis rigs)", unit="deg", lo=-92160.0, hi=92160.0)
 
 
@@ -765,6 +765,13 @@ class Config:
     def has_roll(self) -> bool:
         return self.joint("roll") is not None
 
+    @property
+    def north_pan_deg(self) -> float:
+        """The pan at which the camera faces true north: ``site.north_pan_deg`` where a ``[site]`` is
+        given, else 0 (a look in azimuth/elevation needs no site). The one key for it; rotctld's
+        ``rotator.north_pan_deg`` defaults to this."""
+        return self.site.north_pan_deg if self.site is not None else 0.0
+
     def with_overrides(self, *, port: str | None = None, baud: int | None = None) -> Config:
         """The config with the CLI's ``--port``/``--baud`` applied (checked like the file's values)."""
         bus = self.bus
@@ -782,10 +789,13 @@ _WHEEL_KEYS = ("up", "down", "left", "right")
 
 
 def _rad(deg: float) -> float:
+    """Degrees -> rad, with +-90 and +-180 exactly +-pi/2 and +-pi (a tilt limit of 90 is the zenith)."""
     if deg == 90.0:
         return math.pi / 2
     if deg == -90.0:
         return -math.pi / 2
+    if abs(deg) == 180.0:
+        return math.copysign(math.pi, deg)
     return math.radians(deg)
 
 
@@ -991,9 +1001,10 @@ def _check_whole(cfg: Config, source: str) -> None:
         where = f"{source}: joints[{i}]"
         if not j.min_deg < j.max_deg:
             raise InputError(f"{where}.min_deg: {j.min_deg!r} must be below max_deg {j.max_deg!r}")
-        if j.axis == "tilt" and not (j.min_deg >= -90.0 and j.max_deg <= 90.0):
+        if j.axis == "tilt" and not (j.min_deg >= -180.0 and j.max_deg <= 180.0):
             raise InputError(
-                f"{where}: a tilt joint's limits must lie within [-90, 90] deg (tilt is elevation)"
+                f"{where}: a tilt joint's limits must lie within [-180, 180] deg (tilt is elevation; past "
+                "+-90 the camera looks back over the top)"
             )
         if j.mode == "position" and j.max_deg - j.min_deg > 360.0:
             raise InputError(

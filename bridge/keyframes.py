@@ -3,14 +3,18 @@
 Formats (one keyframe per line, times in seconds, strictly increasing):
 
 - CSV with a header naming the columns, either ``t,qw,qx,qy,qz`` (a scalar-first quaternion, camera ->
-  world) or ``t,pan_deg,tilt_deg``. Columns may come in any order; other columns are ignored. Blank lines
+  world), ``t,pan_deg,tilt_deg`` or ``t,az_deg,el_deg`` (a direction: azimuth clockwise from true north,
+  elevation up from the horizon). Columns may come in any order; other columns are ignored. Blank lines
   and lines starting with ``#`` are skipped.
-- JSON Lines, one object per line: ``{"t": 0.0, "q": [w, x, y, z]}`` or
-  ``{"t": 0.0, "pan_deg": 10, "tilt_deg": 5}``. Blank lines are skipped.
+- JSON Lines, one object per line: ``{"t": 0.0, "q": [w, x, y, z]}``,
+  ``{"t": 0.0, "pan_deg": 10, "tilt_deg": 5}`` or ``{"t": 0.0, "az_deg": 120, "el_deg": 30}``. Blank lines
+  are skipped; one file keeps to one form.
 
-Quaternions are normalized on load. Every problem (a zero quaternion, a value that is not a finite number,
-a missing column or key, a time that does not increase, an empty file) raises :class:`InputError` whose
-message starts with ``FILE:LINE:``.
+Quaternions are normalized on load. Azimuth/elevation keyframes are kept as directions (``azel``, rad):
+which pose reaches them (the flip over the top, the pan equivalent on a multi-turn pan) is the look
+planner's to decide for the rig (:func:`bridge.tour.plan_azel_tour`). Every problem (a zero quaternion, a
+value that is not a finite number, an elevation outside [-90, 90], a missing column or key, a time that
+does not increase, an empty file) raises :class:`InputError` whose message starts with ``FILE:LINE:``.
 
 Parsing is pure (text in, keyframes out); :func:`load_keyframes` is the only function here that reads a file.
 """
@@ -32,17 +36,26 @@ from bridge.rotation.quaternion import Quat
 
 QUAT_COLUMNS = ("t", "qw", "qx", "qy", "qz")
 PAN_TILT_COLUMNS = ("t", "pan_deg", "tilt_deg")
+AZEL_COLUMNS = ("t", "az_deg", "el_deg")
+FORMS = "t,qw,qx,qy,qz, t,pan_deg,tilt_deg or t,az_deg,el_deg"
 
 
 @dataclass(frozen=True)
 class Keyframes:
-    """A tour: strictly increasing times (s) and unit quaternions (camera -> world), as given."""
+    """A tour: strictly increasing times (s) and unit quaternions (camera -> world), as given; or, for
+    azimuth/elevation keyframes, ``azel`` directions (rad) and no quaternions."""
 
     times: tuple[float, ...]
     quats: tuple[Quat, ...]
     source: str
     #: each keyframe's line in the file (for errors that name it); empty for keyframes not from a file
     lines: tuple[int, ...] = ()
+    #: ``(az, el)`` (rad) of each keyframe of an az/el file (then ``quats`` is empty)
+    azel: tuple[tuple[float, float], ...] = ()
+
+    @property
+    def is_azel(self) -> bool:
+        return bool(self.azel)
 
     def where(self, i: int) -> str:
         """``FILE:LINE`` of keyframe ``i`` (``FILE`` alone when the line is not known)."""
@@ -94,16 +107,26 @@ class _Builder:
         self.source = source
         self.times: list[float] = []
         self.quats: list[Quat] = []
+        self.azel: list[tuple[float, float]] = []
         self.lines: list[int] = []
 
-    def add(self, lineno: int, t: float, q: Quat) -> None:
+    def add(self, lineno: int, t: float, q: Quat | tuple[float, float]) -> None:
         where = f"{self.source}:{lineno}"
         if self.times and not t > self.times[-1]:
             raise InputError(
                 f"{where}: time {_short(t)} does not increase (previous keyframe at {_short(self.times[-1])})"
             )
+        if len(q) == 2:
+            if self.quats:
+                raise InputError(
+                    f"{where}: az_deg/el_deg after quaternion or pan/tilt keyframes; keep one form"
+                )
+            self.azel.append((q[0], q[1]))
+        else:
+            if self.azel:
+                raise InputError(f"{where}: a quaternion or pan/tilt after az/el keyframes; keep one form")
+            self.quats.append((q[0], q[1], q[2], q[3]))
         self.times.append(t)
-        self.quats.append(q)
         self.lines.append(lineno)
 
     def build(self) -> Keyframes:
@@ -111,7 +134,9 @@ class _Builder:
             raise InputError(f"{self.source}: no keyframes")
         if not math.isfinite(self.times[-1] - self.times[0]):  # a tour's duration is a float too
             raise InputError(f"{self.source}: the keyframe times span more seconds than a float holds")
-        return Keyframes(tuple(self.times), tuple(self.quats), self.source, tuple(self.lines))
+        return Keyframes(
+            tuple(self.times), tuple(self.quats), self.source, tuple(self.lines), azel=tuple(self.azel)
+        )
 
 
 def _pan_tilt(pan_deg: float, tilt_deg: float, where: str) -> Quat:
@@ -124,13 +149,23 @@ def _pan_tilt(pan_deg: float, tilt_deg: float, where: str) -> Quat:
     return quat_from_pan_tilt(math.radians(pan_deg), math.radians(tilt_deg))
 
 
+def _az_el(az_deg: float, el_deg: float, where: str) -> tuple[float, float]:
+    """A direction in degrees -> ``(az, el)`` rad (azimuth taken mod 360; +-90 exact)."""
+    if not -90.0 <= el_deg <= 90.0:
+        raise InputError(
+            f"{where}: el_deg {_short(el_deg)} is outside [-90, 90] (elevation above the horizon)"
+        )
+    el = math.copysign(math.pi / 2, el_deg) if abs(el_deg) == 90.0 else math.radians(el_deg)
+    return (math.radians(az_deg % 360.0), el)
+
+
 def parse_csv(text: str, source: str) -> Keyframes:
     """Parse CSV keyframes (see the module docstring). ``source`` names the file in errors."""
     lines = text.splitlines()
     builder = _Builder(source)
     header: list[str] | None = None
     columns: dict[str, int] = {}
-    quat_form = False
+    form = "pan_tilt"
     wanted: tuple[str, ...]
     for lineno, line in enumerate(lines, start=1):
         stripped = line.strip()
@@ -145,29 +180,29 @@ def parse_csv(text: str, source: str) -> Keyframes:
             header = [c.lower() for c in cells]
             columns = {name: i for i, name in enumerate(header)}
             counts = collections.Counter(header)  # linear: a header may have 100k columns
-            twice = sorted({c for c in (*QUAT_COLUMNS, *PAN_TILT_COLUMNS) if counts[c] > 1})
+            twice = sorted({c for c in (*QUAT_COLUMNS, *PAN_TILT_COLUMNS, *AZEL_COLUMNS) if counts[c] > 1})
             if twice:
                 raise InputError(f"{where}: column {twice[0]!r} appears twice in the header")
-            if any(c in columns for c in QUAT_COLUMNS[1:]) and any(
-                c in columns for c in PAN_TILT_COLUMNS[1:]
-            ):
+            forms = [
+                (name, cols)
+                for name, cols in (
+                    ("quaternion", QUAT_COLUMNS),
+                    ("pan/tilt", PAN_TILT_COLUMNS),
+                    ("az/el", AZEL_COLUMNS),
+                )
+                if any(c in columns for c in cols[1:])
+            ]
+            if len(forms) > 1:
                 raise InputError(
-                    f"{where}: the header has both quaternion and pan/tilt columns; keep one form "
-                    "(t,qw,qx,qy,qz or t,pan_deg,tilt_deg)"
+                    f"{where}: the header has both {forms[0][0]} and {forms[1][0]} columns; keep one form "
+                    f"({FORMS})"
                 )
             if "t" not in columns:
-                raise InputError(
-                    f"{where}: missing column 't' (header must be t,qw,qx,qy,qz or t,pan_deg,tilt_deg)"
-                )
-            if any(c in columns for c in QUAT_COLUMNS[1:]):
-                quat_form = True
-                wanted = QUAT_COLUMNS
-            elif any(c in columns for c in PAN_TILT_COLUMNS[1:]):
-                wanted = PAN_TILT_COLUMNS
-            else:
-                raise InputError(
-                    f"{where}: header must be t,qw,qx,qy,qz or t,pan_deg,tilt_deg, got {','.join(cells)}"
-                )
+                raise InputError(f"{where}: missing column 't' (header must be {FORMS})")
+            if not forms:
+                raise InputError(f"{where}: header must be {FORMS}, got {','.join(cells)}")
+            form = {"quaternion": "quat", "pan/tilt": "pan_tilt", "az/el": "azel"}[forms[0][0]]
+            wanted = forms[0][1]
             for name in wanted:
                 if name not in columns:
                     raise InputError(f"{where}: missing column {name!r}")
@@ -178,17 +213,28 @@ def parse_csv(text: str, source: str) -> Keyframes:
         if len(cells) > len(header):
             raise InputError(f"{where}: {len(cells)} values for {len(header)} columns")
         t = _number(cells[columns["t"]], where, "t")
-        if quat_form:
+        q: Quat | tuple[float, float]
+        if form == "quat":
             w, x, y, z = (_number(cells[columns[c]], where, c) for c in QUAT_COLUMNS[1:])
             q = _unit((w, x, y, z), where)
+        elif form == "azel":
+            az = _number(cells[columns["az_deg"]], where, "az_deg")
+            q = _az_el(az, _number(cells[columns["el_deg"]], where, "el_deg"), where)
         else:
             pan = _number(cells[columns["pan_deg"]], where, "pan_deg")
             tilt = _number(cells[columns["tilt_deg"]], where, "tilt_deg")
             q = _pan_tilt(pan, tilt, where)
         builder.add(lineno, t, q)
     if header is None:
-        raise InputError(f"{source}: empty file (expected a header t,qw,qx,qy,qz or t,pan_deg,tilt_deg)")
+        raise InputError(f"{source}: empty file (expected a header {FORMS})")
     return builder.build()
+
+
+_JSON_FORMS = (
+    ("q", ("q",)),
+    ("pan_deg and tilt_deg", ("pan_deg", "tilt_deg")),
+    ("az_deg and el_deg", ("az_deg", "el_deg")),
+)
 
 
 def parse_jsonl(text: str, source: str) -> Keyframes:
@@ -211,9 +257,20 @@ def parse_jsonl(text: str, source: str) -> Keyframes:
         if "t" not in obj:
             raise InputError(f"{where}: missing key 't'")
         t = _json_number(obj["t"], where, "t")
-        if "q" in obj and ("pan_deg" in obj or "tilt_deg" in obj):
-            raise InputError(f"{where}: give q or pan_deg and tilt_deg, not both")
-        if "q" in obj:
+        given = [name for name, keys in _JSON_FORMS if any(k in obj for k in keys)]
+        if len(given) > 1:
+            raise InputError(f"{where}: give {' or '.join(given)}, not both")
+        q: Quat | tuple[float, float]
+        if "az_deg" in obj or "el_deg" in obj:
+            for key in ("az_deg", "el_deg"):
+                if key not in obj:
+                    raise InputError(f"{where}: missing key {key!r}")
+            q = _az_el(
+                _json_number(obj["az_deg"], where, "az_deg"),
+                _json_number(obj["el_deg"], where, "el_deg"),
+                where,
+            )
+        elif "q" in obj:
             raw = obj["q"]
             if not isinstance(raw, list) or len(raw) != 4:
                 raise InputError(f"{where}: q must be a list of 4 numbers [w, x, y, z], got {raw!r}")
@@ -229,7 +286,9 @@ def parse_jsonl(text: str, source: str) -> Keyframes:
                 where,
             )
         else:
-            raise InputError(f"{where}: missing key 'q' (or 'pan_deg' and 'tilt_deg')")
+            raise InputError(
+                f"{where}: missing key 'q' (or 'pan_deg' and 'tilt_deg', or 'az_deg' and 'el_deg')"
+            )
         builder.add(lineno, t, q)
     return builder.build()
 

@@ -6,6 +6,7 @@ Pure and batch: times and quaternions are numpy arrays, one vectorised interpola
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -13,7 +14,9 @@ import numpy as np
 
 from bridge.errors import InputError
 from bridge.keyframes import Keyframes
-from bridge.rotation.gimbal import pan_tilt_from_quat, unwrap_pan
+from bridge.pointing.planner import joint_keyframes
+from bridge.pointing.poses import MotionLimits, PanTiltLimits, Pose
+from bridge.rotation.gimbal import pan_tilt_from_quat, quat_from_pan_tilt, unwrap_pan
 from bridge.rotation.interpolation import make_continuous, nlerp, slerp, squad, squad_controls
 from bridge.rotation.quaternion import Array
 
@@ -123,6 +126,10 @@ class Tour:
     def __init__(self, keyframes: Keyframes, interp: Interp = "slerp") -> None:
         if interp not in INTERPOLATIONS:
             raise ValueError(f"unknown interpolation {interp!r}")
+        if keyframes.is_azel:
+            raise ValueError(
+                "az/el keyframes are planned for a rig first: plan_azel_tour() gives a JointTour"
+            )
         self.interp = interp
         self.times: Array = np.asarray(keyframes.times, dtype=np.float64)
         keys = np.asarray(keyframes.quats, dtype=np.float64).reshape(-1, 4)
@@ -164,3 +171,82 @@ class Tour:
 
 def _quat(row: Array) -> tuple[float, float, float, float]:
     return (float(row[0]), float(row[1]), float(row[2]), float(row[3]))
+
+
+# --- az/el keyframes: planned into joints ------------------------------------------------------------------
+
+
+class JointTour:
+    """A tour in joint space: keyframe times and the planned ``(pan, tilt)`` of each (rad; a flipped pose
+    has a tilt past 90 deg), interpolated linearly in the joints. :meth:`at` is the camera's orientation
+    ``q(pan, tilt)`` (upside down over the top), :meth:`joints` what the loop commands."""
+
+    interp = "joints"
+
+    def __init__(self, times: Sequence[float], pans: Sequence[float], tilts: Sequence[float]) -> None:
+        self.times: Array = np.ascontiguousarray(times, dtype=np.float64)
+        self.pans: Array = np.ascontiguousarray(pans, dtype=np.float64)
+        self.tilts: Array = np.ascontiguousarray(tilts, dtype=np.float64)
+        if not (len(self.times) == len(self.pans) == len(self.tilts) >= 1):
+            raise ValueError("a joint tour needs as many pans and tilts as times, at least one")
+
+    def __len__(self) -> int:
+        return len(self.times)
+
+    @property
+    def start(self) -> float:
+        return float(self.times[0])
+
+    @property
+    def end(self) -> float:
+        return float(self.times[-1])
+
+    def joints(self, t: float) -> tuple[float, float]:
+        """``(pan, tilt)`` at ``t`` (rad): linear between keyframes, the first or last outside them."""
+        times = self.times
+        if len(times) == 1 or t <= times[0]:
+            return (float(self.pans[0]), float(self.tilts[0]))
+        if t >= times[-1]:
+            return (float(self.pans[-1]), float(self.tilts[-1]))
+        i = int(np.searchsorted(times, t, side="right")) - 1
+        t0, t1 = float(times[i]), float(times[i + 1])
+        f = (t - t0) / (t1 - t0)
+        p0, q0 = float(self.pans[i]), float(self.tilts[i])
+        return (p0 + f * (float(self.pans[i + 1]) - p0), q0 + f * (float(self.tilts[i + 1]) - q0))
+
+    def at(self, t: float) -> tuple[float, float, float, float]:
+        pan, tilt = self.joints(t)
+        return quat_from_pan_tilt(pan, tilt)
+
+
+def plan_azel_tour(
+    keyframes: Keyframes,
+    *,
+    current: Pose,
+    limits: PanTiltLimits,
+    motion: MotionLimits,
+    north_pan: float = 0.0,
+) -> JointTour:
+    """The joint tour of az/el keyframes for a rig: planned as one pass from ``current`` by the look
+    planner (:func:`bridge.pointing.planner.joint_keyframes`: over the top by the flip where the tilt
+    allows, a multi-turn pan unwound before the tour). A keyframe no pose within the limits reaches is an
+    :class:`InputError` naming ``FILE:LINE``."""
+    if not keyframes.is_azel:
+        raise ValueError("plan_azel_tour takes az/el keyframes")
+    keys = [(t, az, el) for t, (az, el) in zip(keyframes.times, keyframes.azel, strict=True)]
+    where = [keyframes.where(i) for i in range(len(keys))]
+    joints = joint_keyframes(
+        keys, current=current, limits=limits, motion=motion, north_pan=north_pan, where=where
+    )
+    return JointTour([j[0] for j in joints], [j[1] for j in joints], [j[2] for j in joints])
+
+
+def sample_joints(tour: JointTour, rate_hz: float) -> Samples:
+    """A joint tour sampled at ``rate_hz`` from its first to its last keyframe (the dry run): ``pan``
+    and ``tilt`` are the joints themselves (continuous; a tilt past 90 deg is the flip) and ``q`` the
+    camera's orientation there."""
+    t = sample_times(tour.start, tour.end, rate_hz)
+    pan = np.interp(t, tour.times, tour.pans)
+    tilt = np.interp(t, tour.times, tour.tilts)
+    q = quat_from_pan_tilt(pan, tilt)
+    return Samples(t=t, q=q, pan=pan, tilt=tilt)

@@ -86,8 +86,9 @@ BAD = [
         "bad.toml: joints[1].id: 1 is already used by joints[0]",
     ),
     (
-        "[[joints]]\nid=1\naxis='pan'\nname='a'\n[[joints]]\nid=2\naxis='tilt'\nname='b'\nmin_deg=-95.0\n",
-        "bad.toml: joints[1]: a tilt joint's limits must lie within [-90, 90] deg (tilt is elevation)",
+        "[[joints]]\nid=1\naxis='pan'\nname='a'\n[[joints]]\nid=2\naxis='tilt'\nname='b'\nmin_deg=-185.0\n",
+        "bad.toml: joints[1]: a tilt joint's limits must lie within [-180, 180] deg (tilt is elevation; past "
+        "+-90 the camera looks back over the top)",
     ),
     (
         "[[joints]]\nid=1\naxis='pan'\nname='a'\nmodel='XL430'\n",
@@ -138,8 +139,8 @@ BAD = [
         "bad.toml: presets.a b: preset names are letters, digits, - and _",
     ),
     (
-        "[presets.a]\ntilt_deg = 100\n",
-        "bad.toml: presets.a.tilt_deg: 100.0 deg is above the maximum 90.0 deg",
+        "[presets.a]\ntilt_deg = 190\n",
+        "bad.toml: presets.a.tilt_deg: 190.0 deg is above the maximum 180.0 deg",
     ),
     (
         "bus = 3\n",

@@ -50,7 +50,8 @@ def test_jsonl_both_forms_mixed() -> None:
         ("t,pan_deg\n0,1\n", "tour.csv:1: missing column 'tilt_deg'"),
         (
             "pan_deg,tilt_deg\n0,1\n",
-            "tour.csv:1: missing column 't' (header must be t,qw,qx,qy,qz or t,pan_deg,tilt_deg)",
+            "tour.csv:1: missing column 't' (header must be t,qw,qx,qy,qz, t,pan_deg,tilt_deg or "
+            "t,az_deg,el_deg)",
         ),
         ("t,pan_deg,tilt_deg\n0,1,2\n1,3\n", "tour.csv:3: missing column 'tilt_deg' (2 of 3 values)"),
         (
@@ -66,8 +67,11 @@ def test_jsonl_both_forms_mixed() -> None:
             "tour.csv:3: time 1.0000001 does not increase (previous keyframe at 1.0000001)",
         ),
         ("t,pan_deg,tilt_deg\n", "tour.csv: no keyframes"),
-        ("", "tour.csv: empty file (expected a header t,qw,qx,qy,qz or t,pan_deg,tilt_deg)"),
-        ("t,a,b\n0,1,2\n", "tour.csv:1: header must be t,qw,qx,qy,qz or t,pan_deg,tilt_deg, got t,a,b"),
+        ("", "tour.csv: empty file (expected a header t,qw,qx,qy,qz, t,pan_deg,tilt_deg or t,az_deg,el_deg)"),
+        (
+            "t,a,b\n0,1,2\n",
+            "tour.csv:1: header must be t,qw,qx,qy,qz, t,pan_deg,tilt_deg or t,az_deg,el_deg, got t,a,b",
+        ),
         (
             "t,pan_deg,tilt_deg\n0,0,90\n1,30,100\n",
             "tour.csv:3: tilt_deg 100 is outside [-90, 90] (tilt is elevation; looking back over the top is "
@@ -95,7 +99,7 @@ def test_csv_errors_name_file_and_line(text: str, message: str) -> None:
         ),
         ('{"q": [1, 0, 0, 0]}\n', "t.jsonl:1: missing key 't'"),
         ('{"t": 0, "pan_deg": 1}\n', "t.jsonl:1: missing key 'tilt_deg'"),
-        ('{"t": 0}\n', "t.jsonl:1: missing key 'q' (or 'pan_deg' and 'tilt_deg')"),
+        ('{"t": 0}\n', "t.jsonl:1: missing key 'q' (or 'pan_deg' and 'tilt_deg', or 'az_deg' and 'el_deg')"),
         (
             '{"t": 0, "q": [1, 0, 0, 0]}\n{"t": 0, "q": [1, 0, 0, 0]}\n',
             "t.jsonl:2: time 0 does not increase (previous keyframe at 0)",

@@ -3,6 +3,8 @@
     bridge ctl [--socket PATH | --config FILE] state | stats | goto --pan DEG --tilt DEG | goto --q W X Y Z
         | home | preset NAME | store NAME | hold [on|off] | recenter | mapping MODE
         | replay FILE [--speed F] [--loop N] [--interp I] | replay-stop | clear-faults
+        | look --enu E N U | --geo LAT LON ALT_M | --azel AZ EL
+        | track --tle FILE [--name NAME] | --body sun|moon | --stop
         | lease [status|request|release] [--force]
         | watch [--count N] [--json] | send JSON
 
@@ -55,6 +57,42 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
     r.add_argument("--loop", type=int, default=1)
     r.add_argument("--interp", choices=("slerp", "nlerp", "squad"), default="slerp")
     add_parser(cmds, "replay-stop", help="stop a replay (the gimbal holds where it is)")
+    lk = add_parser(
+        cmds,
+        "look",
+        help="point at a place or a direction (docs/look-at.md)",
+        description="Point at a place: --enu metres east, north and up of the rig; --geo a WGS84 point "
+        "(latitude, longitude in degrees, metres above the ellipsoid; needs [site] in the daemon's "
+        "config); or a direction: --azel azimuth (clockwise from true north) and elevation in degrees. "
+        "The daemon picks the pose within the joint limits nearest the current one (the flipped pose over "
+        "the top where the tilt allows it) or refuses the target naming the limits.",
+    )
+    look_form = lk.add_mutually_exclusive_group(required=True)
+    look_form.add_argument(
+        "--enu", type=float, nargs=3, metavar=("E", "N", "U"), help="metres east, north, up"
+    )
+    look_form.add_argument(
+        "--geo", type=float, nargs=3, metavar=("LAT", "LON", "ALT_M"), help="a WGS84 point"
+    )
+    look_form.add_argument(
+        "--azel", type=float, nargs=2, metavar=("AZ", "EL"), help="azimuth, elevation (deg)"
+    )
+    lk.add_argument("--speed", type=float, metavar="DEG_S", help="glide no faster than this")
+    tr = add_parser(
+        cmds,
+        "track",
+        help="follow a satellite (TLE file), the sun or the moon; --stop ends it",
+        description="Follow a satellite of a TLE file (--name: its name line; default the first), or the "
+        "sun or the moon, re-planned continuously until --stop or another look, goto, home, preset or "
+        "track. Needs [site] in the daemon's config and the track extra on the daemon's machine.",
+    )
+    track_what = tr.add_mutually_exclusive_group(required=True)
+    track_what.add_argument(
+        "--tle", metavar="FILE", help="a TLE file (3-line sets: a name line, lines 1 and 2)"
+    )
+    track_what.add_argument("--body", choices=("sun", "moon"))
+    track_what.add_argument("--stop", action="store_true", help="end the track; the gimbal holds where it is")
+    tr.add_argument("--name", metavar="NAME", help="with --tle: the satellite's name line")
     add_parser(cmds, "clear-faults", help="leave the fault hold once the faulted servos are back")
     le = add_parser(cmds, "lease", help="who holds control; request (--force: take over) or release it")
     le.add_argument("action", nargs="?", choices=("status", "request", "release"), default="status")
@@ -110,6 +148,27 @@ def _message(args: argparse.Namespace) -> dict[str, Any]:
             "loop": args.loop,
             "interp": args.interp,
         }
+    if c == "look":
+        for key in ("enu", "geo", "azel"):
+            values = getattr(args, key)
+            if values is not None:
+                if not all(math.isfinite(v) for v in values):
+                    raise InputError(f"look: --{key} must be finite numbers")
+                msg = {"cmd": "look", key: list(values)}
+        if args.speed is not None:
+            msg["speed_deg_s"] = args.speed
+        return msg
+    if c == "track":
+        if args.name is not None and args.tle is None:
+            raise InputError("track: --name goes with --tle (a satellite of the file)")
+        if args.stop:
+            return {"cmd": "track_stop"}
+        if args.body is not None:
+            return {"cmd": "track", "body": args.body}
+        msg = {"cmd": "track", "tle": str(Path(args.tle).resolve())}
+        if args.name is not None:
+            msg["name"] = args.name
+        return msg
     if c == "lease":
         msg = {"cmd": "lease", "action": args.action}
         if args.force:

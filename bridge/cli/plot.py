@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from bridge.keyframes import Keyframes
-from bridge.rotation.gimbal import pan_tilt_from_quat, unwrap_pan
+from bridge.rotation.gimbal import pan_tilt_from_quat, quat_from_pan_tilt, unwrap_pan
 from bridge.rotation.quaternion import rotate
 
 
@@ -20,16 +20,21 @@ def _forward(q: Any) -> Any:
     return rotate(np.asarray(q, dtype=np.float64), np.array([1.0, 0.0, 0.0]))
 
 
-def plot_tour(samples: Any, keyframes: Keyframes, path: Path, title: str = "") -> None:
-    """Write a PNG: pan and tilt (deg) over time, and the pointing direction on the unit sphere."""
+def plot_tour(samples: Any, keyframes: Keyframes, path: Path, title: str = "", joints: Any = None) -> None:
+    """Write a PNG: pan and tilt (deg) over time, and the pointing direction on the unit sphere.
+    ``joints``: the planned joint tour of az/el keyframes (its keyframes' joints are the markers)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     key_t = np.asarray(keyframes.times)
-    key_q = np.asarray(keyframes.quats)
-    key_pt = np.degrees(pan_tilt_from_quat(key_q))
+    if joints is not None:
+        key_q = quat_from_pan_tilt(joints.pans, joints.tilts)
+        key_pt = np.degrees(np.stack((joints.pans, joints.tilts), axis=-1))
+    else:
+        key_q = np.asarray(keyframes.quats)
+        key_pt = np.degrees(pan_tilt_from_quat(key_q))
     fig = plt.figure(figsize=(12, 5.5))
     try:
         ax_pan = fig.add_subplot(2, 2, 1)

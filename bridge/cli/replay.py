@@ -10,6 +10,13 @@ Without ``--dry-run`` the tour plays on the gimbal (:func:`_live`): a ramp to th
 approach speed, then the tour at the control rate within the configured speed, acceleration and joint
 limits, then a wait until the servos report arrival. The keyframes and the config are checked before the
 port is opened: bad input moves nothing.
+
+Keyframes in azimuth and elevation (``t,az_deg,el_deg``) are directions, not poses: both the dry run and
+the live replay plan them for the rig of ``--config`` (its joint limits, its speed and acceleration, its
+``site.north_pan_deg``) from its home pose with the look/track planner (``bridge.pointing``: over the top
+by the flip where the tilt allows, a multi-turn pan unwound before the tour), and interpolate the planned
+joints linearly. The dry run's ``pan_deg``/``tilt_deg`` are then those joints (continuous; a tilt past 90
+is the flip) and ``q`` the camera's orientation there. A keyframe no pose reaches is ``FILE:LINE``, exit 2.
 """
 
 from __future__ import annotations
@@ -54,8 +61,11 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
         "replay",
         help="replay an orientation tour (keyframes); --dry-run previews it as CSV",
         description=(
-            "Replay orientation keyframes (CSV t,qw,qx,qy,qz or t,pan_deg,tilt_deg; JSON Lines "
-            '{"t":..,"q":[w,x,y,z]} or {"t":..,"pan_deg":..,"tilt_deg":..}). With --dry-run, sample the '
+            "Replay orientation keyframes (CSV t,qw,qx,qy,qz, t,pan_deg,tilt_deg or t,az_deg,el_deg; JSON "
+            'Lines {"t":..,"q":[w,x,y,z]}, {"t":..,"pan_deg":..,"tilt_deg":..} or {"t":..,"az_deg":..,'
+            '"el_deg":..}). Az/el keyframes (azimuth from true north, elevation) are planned for the rig of '
+            "--config (its limits and north; the flip over the top, the cable wrap) and interpolated in the "
+            "joints, in the dry run as live. With --dry-run, sample the "
             "interpolated path at t0 + k/HZ up to the last keyframe and write CSV "
             f"({CSV_HEADER}) to stdout or --output; nothing moves. The path itself: no speed or joint "
             "limits. Quaternions: each slerp/nlerp segment starts at its first key as written (normalized) "
@@ -134,7 +144,6 @@ def _run(args: argparse.Namespace) -> int:
         return _live(args)
     live_only = {
         "--telemetry": args.telemetry,
-        "--config": args.config,
         "--port": args.port,
         "--baud": args.baud,
         "--approach-speed": args.approach_speed,
@@ -153,13 +162,17 @@ def _run(args: argparse.Namespace) -> int:
     plot_path = None if args.plot is None else check_output_path(args.plot, "--plot")
 
     from bridge.keyframes import load_keyframes
-    from bridge.tour import TooManySamplesError, sample
+    from bridge.tour import TooManySamplesError, sample, sample_joints
 
     keyframes = load_keyframes(args.file)
     if not math.isfinite(keyframes.times[-1] - keyframes.times[0]):
         raise InputError(f"{args.file}: the keyframe times span more seconds than a float holds")
+    joints = _azel_tour(args, keyframes) if keyframes.is_azel else None
     try:
-        samples = sample(keyframes, args.rate, args.interp, unwrap=args.unwrap_pan)
+        if joints is not None:
+            samples = sample_joints(joints, args.rate)
+        else:
+            samples = sample(keyframes, args.rate, args.interp, unwrap=args.unwrap_pan)
     except TooManySamplesError as exc:
         raise InputError(f"--rate: {exc}; lower the rate") from None
     log.info(
@@ -178,11 +191,13 @@ def _run(args: argparse.Namespace) -> int:
 
             tmp_plot = stack.enter_context(atomic_output(plot_path, "--plot", suffix=".png"))
             try:
+                interp = "joints" if joints is not None else args.interp
                 plot_tour(
                     samples,
                     keyframes,
                     tmp_plot,
-                    title=f"{Path(args.file).name} ({args.interp}, {args.rate:g} Hz)",
+                    title=f"{Path(args.file).name} ({interp}, {args.rate:g} Hz)",
+                    joints=joints,
                 )
             except OSError as exc:
                 raise InputError(f"--plot {args.plot}: cannot write: {exc.strerror or exc}") from None
@@ -217,14 +232,18 @@ def _live(args: argparse.Namespace) -> int:
     from bridge.daemon.replay import ReplayRun, check_tour
     from bridge.daemon.telemetry import CSV_HEADER, csv_row
     from bridge.keyframes import load_keyframes
-    from bridge.tour import Tour
+    from bridge.tour import JointTour, Tour
 
     cfg = load_rig_config(args)
     keyframes = load_keyframes(args.file)
     params = params_from_config(cfg)
-    check_tour(keyframes, params)
-    tour = Tour(keyframes, args.interp)
-    _warn_outside_limits(tour, params, args.file)
+    tour: Tour | JointTour
+    if keyframes.is_azel:
+        tour = _azel_tour(args, keyframes, cfg)
+    else:
+        check_tour(keyframes, params)
+        tour = Tour(keyframes, args.interp)
+        _warn_outside_limits(tour, params, args.file)
     approach = math.radians(args.approach_speed if args.approach_speed else cfg.motion.approach_speed_deg_s)
     replay = ReplayRun(
         tour,
@@ -279,6 +298,17 @@ def _live(args: argparse.Namespace) -> int:
             f"bridge replay: warning: the servos did not report arrival within {timeout:g} s", file=sys.stderr
         )
     return 0
+
+
+def _azel_tour(args: argparse.Namespace, keyframes: Any, cfg: Any = None) -> Any:
+    """Az/el keyframes planned for the rig of ``--config`` (:func:`bridge.daemon.prepare.jobs.azel_tour`)."""
+    from bridge.cli._rig import load_rig_config
+    from bridge.control.params import params_from_config
+    from bridge.daemon.prepare.jobs import azel_tour
+
+    if cfg is None:
+        cfg = load_rig_config(args)
+    return azel_tour(keyframes, params_from_config(cfg), args.interp)
 
 
 class _Progress:

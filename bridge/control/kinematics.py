@@ -9,6 +9,12 @@ on a three-axis head), pan is taken nearest the previous pan among its equivalen
 tilt is clamped, and a target pushed over the top holds at the limit (``gimbal.project_pan_tilt``). It
 also says whether a limit changed the forward vector (``clamped``), which the mappings use to re-anchor
 so that motion reverses at once after a limit hit.
+
+A head whose tilt reaches past +-90 deg (``JointLimits.over_the_top``, e.g. 0..180) reaches most
+directions twice: directly, and flipped (``pan + pi``, ``pi - tilt``: over the top, the picture upside
+down). Of the exact poses the projection takes the one nearest the previous joints by ``|d pan| + |d
+tilt|`` (ties: the direct one), so a drag from a flipped pose stays flipped, as the look/track planner
+(``bridge.pointing``) left it.
 """
 
 from __future__ import annotations
@@ -95,6 +101,11 @@ def project(q: QuatIn, limits: Limits, previous: Joints) -> tuple[Joints, bool]:
     # limit) compete: a target pushed past the zenith does not swing the pan by 180 deg.
     pan, tilt = project_pan_tilt(q, limits.pan_tilt, previous[0])
     off = _off(q, pan, tilt)
+    if limits.pan_tilt.over_the_top:
+        flipped = _flipped(q, limits, previous, pan, tilt, off)
+        if flipped is not None:
+            pan, tilt = flipped
+            off = 0.0
     if off > _CLAMP_EPS:
         raw_tilt = pan_tilt_from_quat(q)[1]
         if not limits.pan_tilt.tilt_min <= raw_tilt <= limits.pan_tilt.tilt_max:
@@ -110,6 +121,31 @@ def project(q: QuatIn, limits: Limits, previous: Joints) -> tuple[Joints, bool]:
     else:
         roll_hit = False
     return (pan, tilt, roll), roll_hit or off > _CLAMP_EPS
+
+
+def _flipped(
+    q: QuatIn, limits: Limits, previous: Joints, pan: float, tilt: float, off: float
+) -> tuple[float, float] | None:
+    """The exact over-the-top pose for ``q`` when it is nearer ``previous`` than the direct one
+    ``(pan, tilt)`` (or the direct one is not exact), else ``None``."""
+    lim = limits.pan_tilt
+    raw_pan, raw_tilt = pan_tilt_from_quat(q)
+    best: tuple[float, float] | None = None
+    cost = abs(pan - previous[0]) + abs(tilt - previous[1]) if off <= _CLAMP_EPS else math.inf
+    for t in (math.pi - raw_tilt, -math.pi - raw_tilt):
+        if not lim.tilt_min <= t <= lim.tilt_max:
+            continue
+        p = lim.choose_pan(raw_pan + math.pi, previous[0])
+        if _off(q, p, t) > _CLAMP_EPS:
+            continue  # the flipped pan is in a gap of the pan range
+        if limits.has_roll and not limits.roll_min <= nearest_pan(_roll_of(q, p, t), previous[2]) <= (
+            limits.roll_max
+        ):
+            continue  # the flip turns the roll by a half-turn, beyond the roll joint
+        c = abs(p - previous[0]) + abs(t - previous[1])
+        if c < cost:
+            best, cost = (p, t), c
+    return best
 
 
 def _off(q: QuatIn, pan: float, tilt: float) -> float:

@@ -10,6 +10,8 @@ from functools import cached_property
 from bridge.config import MAPPING_MODES, Config, parse_action
 from bridge.control.kinematics import Joints, Limits
 from bridge.control.mappings import MappingContext
+from bridge.pointing.poses import MotionLimits, PanTiltLimits
+from bridge.pointing.site import Site
 from bridge.rotation.gimbal import JointLimits
 
 __all__ = ["MappingParams", "Params", "params_from_config"]
@@ -56,6 +58,21 @@ class Params:
     input_lost_timeout_s: float = 1.0
     rate_timeout_s: float = 0.5
     modes: tuple[str, ...] = MAPPING_MODES
+    #: where the rig stands (``[site]``; ``None``: unknown) and the pan at which it faces true north
+    #: (``site.north_pan_deg``, else 0): for the ``look`` and ``track`` commands
+    site: Site | None = None
+    north_pan: float = 0.0
+
+    @cached_property
+    def pointing_limits(self) -> PanTiltLimits:
+        """The pan and tilt limits as the look/track planner takes them (made once)."""
+        pt = self.limits.pan_tilt
+        return PanTiltLimits(pt.pan_min, pt.pan_max, pt.tilt_min, pt.tilt_max)
+
+    @cached_property
+    def motion_limits(self) -> MotionLimits:
+        """The speed and acceleration bounds as the look/track planner takes them (made once)."""
+        return MotionLimits(self.max_speed, self.max_accel)
 
     @cached_property
     def mapping_context(self) -> MappingContext:
@@ -124,6 +141,8 @@ def params_from_config(cfg: Config) -> Params:
         input_lost=cfg.policy.input_lost,
         input_lost_timeout_s=cfg.policy.input_lost_timeout_s,
         rate_timeout_s=cfg.policy.rate_timeout_s,
+        site=Site.from_config(cfg.site) if cfg.site is not None else None,
+        north_pan=math.radians(cfg.north_pan_deg),
     )
 
 

@@ -378,7 +378,7 @@ class Daemon:
             self.hub.publish(self.view.record(now))  # nobody streams: hub.latest builds one when asked
 
     def _publish(self, now: float) -> None:
-        self.view.publish(Published(now, self._seq, self.state, self.last_reading))
+        self.view.publish(Published(now, self._seq, self.state, self.last_reading, self.plan))
 
     # -- plans and reloads (the router calls these) ---------------------------------------------------
     def make_plan(self, command: Request, prepared: object) -> tuple[Plan, Reply]:
@@ -386,7 +386,8 @@ class Daemon:
         make = getattr(prepared, "plan", None)
         if make is None:
             raise TypeError(f"{command.name}: nothing prepared to make a plan of")
-        plan, reply = make(command.args, PlanContext(self.params, self.config, self.tolerance))
+        ctx = PlanContext(self.params, self.config, self.tolerance, self.service.preparer.submit, self.clock)
+        plan, reply = make(command.args, ctx)
         log.info("%s: %s", plan.name, ", ".join(f"{k} {v}" for k, v in reply.items()))
         return plan, reply
 

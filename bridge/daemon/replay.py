@@ -1,7 +1,10 @@
 """Live replay: a tour as the loop's target source.
 
 A :class:`ReplayRun` is the plan a ``replay`` command starts (``bridge.daemon.commands``) and what
-``bridge replay`` runs; its tour was read and checked off the loop (``bridge.daemon.prepare``).
+``bridge replay`` runs; its tour was read and checked off the loop (``bridge.daemon.prepare``). A tour of
+orientations (:class:`~bridge.tour.Tour`) sets the target as an orientation; a tour of az/el keyframes,
+planned into joints (:class:`~bridge.tour.JointTour`: a flipped pose has a tilt past 90 deg), sets the
+joints.
 
 Phases: ``approach`` (glide to the first keyframe at the approach speed), ``play`` (the tour at
 ``speed`` times real time, sampled each tick, within the loop's speed, acceleration and joint limits),
@@ -22,7 +25,7 @@ from bridge.control.params import Params
 from bridge.control.step import State
 from bridge.errors import InputError
 from bridge.keyframes import Keyframes
-from bridge.tour import Tour
+from bridge.tour import JointTour, Tour
 
 log = logging.getLogger(__name__)
 
@@ -34,7 +37,7 @@ class ReplayRun:
 
     def __init__(
         self,
-        tour: Tour,
+        tour: Tour | JointTour,
         params: Params,
         *,
         speed: float = 1.0,
@@ -92,7 +95,7 @@ class ReplayRun:
                 )
             else:
                 self._aimed = True
-                return [Goto(q=self.tour.at(self.tour.start))], self.approach_params
+                return [self._goto(self.tour.start)], self.approach_params
         if self.phase == "play":
             t = self.tour.start + (now - self._t0) * self.speed
             self.t_play = min(t, self.tour.end)
@@ -104,7 +107,7 @@ class ReplayRun:
                 else:
                     self.phase = "settle"
                     self._settle_start = now
-            return [Goto(q=self.tour.at(self.t_play))], None
+            return [self._goto(self.t_play)], None
         if self.phase == "settle":
             if state.command == state.target and self._present_at_goal(state):
                 self.phase = "done"
@@ -114,8 +117,15 @@ class ReplayRun:
                 log.warning(
                     "%s: the servos did not report arrival within %g s", self.name, self.arrival_timeout
                 )
-            return [Goto(q=self.tour.at(self.tour.end))], None
+            return [self._goto(self.tour.end)], None
         return [], None
+
+    def _goto(self, t: float) -> Goto:
+        tour = self.tour
+        if isinstance(tour, JointTour):
+            pan, tilt = tour.joints(t)
+            return Goto(pan=pan, tilt=tilt)
+        return Goto(q=tour.at(t))
 
     def _present_at_goal(self, state: State) -> bool:
         p = state.present

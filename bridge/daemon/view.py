@@ -30,6 +30,12 @@ __all__ = ["LoopView", "Pose", "Published"]
 _TRACKBALL = {True: "connected", False: "waiting", None: "none"}
 
 
+def _track(plan: object, t: float) -> dict[str, Any] | None:
+    """The state's ``track``: null unless the target source is a track (``bridge.daemon.track``)."""
+    status = getattr(plan, "track_status", None)
+    return status(t) if callable(status) else None
+
+
 @dataclass(frozen=True, slots=True)
 class Published:
     """What the loop publishes each iteration for the other threads (one assignment: consistent)."""
@@ -38,6 +44,7 @@ class Published:
     seq: int
     state: State
     reading: BusReading | None
+    plan: object = None  # the target source (a track answers the state's ``track``)
 
 
 @dataclass(frozen=True, slots=True)
@@ -91,7 +98,9 @@ class LoopView:
     def params(self) -> Params:
         return self._params()
 
-    def status(self, state: State, reading: BusReading | None) -> dict[str, Any]:
+    def status(
+        self, state: State, reading: BusReading | None, plan: object = None, t: float = 0.0
+    ) -> dict[str, Any]:
         cfg = self._config()
         bus_ok = reading is None or reading.connected
         st = self._stats
@@ -111,6 +120,7 @@ class LoopView:
             "overruns": st.overruns,
             "presets": sorted(state.presets),
             "controller": self._holder(),
+            "track": _track(plan, t),
         }
 
     def record(self, now: float | None = None) -> dict[str, Any]:
@@ -124,7 +134,7 @@ class LoopView:
             goal=s.command,
             present=None if r is not None and r.positions is None else s.present,  # null: the read failed
             has_roll=self._config().has_roll,
-            status=self.status(s, r),
+            status=self.status(s, r, p.plan, p.t if now is None else now),
         )
 
     def state_reply(self) -> dict[str, Any]:

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import importlib.resources
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any, Literal
@@ -177,3 +178,38 @@ class Sky:
     def satellite(self, sat: Satellite, site: Site, when: datetime) -> AzEl:
         """:func:`satellite_azel` with UT1 - UTC from the time scale."""
         return satellite_azel(sat, site, when, self.dut1(when))
+
+    def _times(self, whens: Sequence[datetime]) -> Any:
+        for w in whens:
+            julian_date(w)  # refuses a naive time
+        return self._ts.from_datetimes([w.astimezone(UTC) for w in whens])
+
+    def body_track(self, body: Body, site: Site, whens: Sequence[datetime]) -> list[AzEl]:
+        """:meth:`body` at every instant of ``whens`` at once (one vectorised skyfield call: a few
+        milliseconds for hundreds of instants, where one call each takes a few milliseconds)."""
+        if body not in ("sun", "moon"):
+            raise InputError(f"body: {body!r} is not one of sun, moon")
+        if not whens:
+            return []
+        from skyfield.api import wgs84
+        from skyfield.errors import EphemerisRangeError
+
+        t = self._times(whens)
+        place = wgs84.latlon(math.degrees(site.lat), math.degrees(site.lon), elevation_m=site.alt_m)
+        observer = self._eph["earth"] + place
+        try:
+            alt, az, dist = observer.at(t).observe(self._eph[body]).apparent().altaz()
+        except EphemerisRangeError:
+            span = f"{whens[0].isoformat()} to {whens[-1].isoformat()}"
+            raise InputError(f"{span}: outside the ephemeris DE421 (1900 to 2050)") from None
+        return [
+            AzEl(float(a), float(e), float(d))
+            for a, e, d in zip(az.radians.tolist(), alt.radians.tolist(), dist.m.tolist(), strict=True)
+        ]
+
+    def satellite_track(self, sat: Satellite, site: Site, whens: Sequence[datetime]) -> list[AzEl]:
+        """:meth:`satellite` at every instant of ``whens`` (UT1 - UTC from one vectorised call)."""
+        if not whens:
+            return []
+        dut1 = self._times(whens).dut1.tolist()
+        return [satellite_azel(sat, site, w, float(d)) for w, d in zip(whens, dut1, strict=True)]

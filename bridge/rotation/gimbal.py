@@ -279,8 +279,9 @@ class JointLimits:
     """Joint ranges of the head in rad (defaults: pan unlimited, tilt the full [-pi/2, pi/2]).
 
     ``pan_min``/``pan_max`` may be infinite and may span more than one turn (e.g. +-270 deg); tilt must lie
-    in [-pi/2, pi/2] (tilt is elevation here: over-the-top configurations are not used). Bad values raise
-    ``ValueError`` naming the field.
+    in [-pi, pi]. Tilt is elevation up to +-pi/2; a head whose tilt goes past it (e.g. 0..pi) can look
+    over the top: the pose ``(pan + pi, pi - tilt)`` points where ``(pan, tilt)`` does, upside down
+    (``over_the_top``). Bad values raise ``ValueError`` naming the field.
     """
 
     pan_min: float = -math.inf
@@ -299,21 +300,23 @@ class JointLimits:
             raise ValueError(f"tilt_min: {self.tilt_min!r} is above tilt_max {self.tilt_max!r}")
         for name in ("tilt_min", "tilt_max"):
             value = getattr(self, name)
-            if not (-_HALF_PI <= value <= _HALF_PI):
-                raise ValueError(f"{name}: {value!r} rad is outside [-pi/2, pi/2]")
+            if not (-_PI <= value <= _PI):
+                raise ValueError(f"{name}: {value!r} rad is outside [-pi, pi]")
+
+    @property
+    def over_the_top(self) -> bool:
+        """Whether the tilt reaches past the zenith or the nadir (the flipped pose exists somewhere)."""
+        return self.tilt_max > _HALF_PI or self.tilt_min < -_HALF_PI
 
     @classmethod
     def from_degrees(
         cls, pan_min: float, pan_max: float, tilt_min: float = -90.0, tilt_max: float = 90.0
     ) -> JointLimits:
-        """Limits given in degrees (config files); +-90 deg tilt maps exactly onto +-pi/2."""
+        """Limits given in degrees (config files); +-90 and +-180 deg tilt map exactly onto +-pi/2, +-pi."""
 
         def rad(d: float) -> float:
-            if d == 90.0:
-                return _HALF_PI
-            if d == -90.0:
-                return -_HALF_PI
-            return math.radians(d)
+            exact = {90.0: _HALF_PI, -90.0: -_HALF_PI, 180.0: _PI, -180.0: -_PI}
+            return exact.get(d, math.radians(d))
 
         return cls(rad(pan_min), rad(pan_max), rad(tilt_min), rad(tilt_max))
 
@@ -370,8 +373,9 @@ def project_pan_tilt(
     (forward vector past the zenith or nadir, e.g. pushing on against the tilt limit) does not swing the
     pan by ~180 deg: the over-the-top solution ``(pan + pi, +-pi - tilt)``, clamped to the tilt limit, is
     taken instead when it needs less joint travel ``|d pan| + |d tilt|`` from the previous state (strictly
-    less; the forward-keeping solution wins ties). The head then holds at the limit until the target comes
-    back. Without ``previous_tilt`` the forward vector always wins.
+    less; the forward-keeping solution wins ties). With tilt limits within +-pi/2 the head then holds at
+    the limit until the target comes back; with limits past them (``over_the_top``) that solution may be
+    exact. Without ``previous_tilt`` the forward vector always wins.
     """
     pan, tilt = pan_tilt_from_quat(q)
     lim = limits if limits is not None else _FULL
@@ -383,7 +387,7 @@ def project_pan_tilt(
     if previous_pan is None:
         raise ValueError("previous_tilt needs previous_pan (the joint state of the last tick)")
     # over the top: same forward vector, tilt beyond +-pi/2, hence always clamped to a tilt limit
-    tilt_b = lim.tilt_max if tilt >= 0.0 else lim.tilt_min
+    tilt_b = min(_PI - tilt, lim.tilt_max) if tilt >= 0.0 else max(-_PI - tilt, lim.tilt_min)
     pan_b = lim.choose_pan(pan + _PI if pan <= 0.0 else pan - _PI, ref)
     cost_a = abs(pan_a - ref) + abs(tilt_a - previous_tilt)
     cost_b = abs(pan_b - ref) + abs(tilt_b - previous_tilt)

@@ -225,9 +225,10 @@ KEYFRAME_CASES = {
     "missing_column.csv": ":2: missing column 'qz' (4 of 5 values)",
     "missing_t.jsonl": ":1: missing key 't'",
     "mixed.txt": ":2: not valid JSON: Expecting value",
-    "neither.jsonl": ":1: missing key 'q' (or 'pan_deg' and 'tilt_deg')",
-    "no_form.csv": ":1: header must be t,qw,qx,qy,qz or t,pan_deg,tilt_deg, got t,x,y",
-    "no_t.csv": ":1: missing column 't' (header must be t,qw,qx,qy,qz or t,pan_deg,tilt_deg)",
+    "neither.jsonl": ":1: missing key 'q' (or 'pan_deg' and 'tilt_deg', or 'az_deg' and 'el_deg')",
+    "no_form.csv": ":1: header must be t,qw,qx,qy,qz, t,pan_deg,tilt_deg or t,az_deg,el_deg, got t,x,y",
+    "no_t.csv": ":1: missing column 't' (header must be t,qw,qx,qy,qz, t,pan_deg,tilt_deg or "
+    "t,az_deg,el_deg)",
     "not_object.jsonl": ":1: expected a JSON object, got list",
     "nul.csv": ":2: pan_deg is not a number: '0\\x00'",
     "pan_only.jsonl": ":1: missing key 'tilt_deg'",

@@ -329,8 +329,10 @@ def test_swing_twist_zero_axis_is_an_error() -> None:
 def test_joint_limits_validate_each_field() -> None:
     with pytest.raises(ValueError, match=r"^pan_min: 1\.0 is above pan_max 0\.5$"):
         JointLimits(1.0, 0.5)
-    with pytest.raises(ValueError, match=r"^tilt_max: 2\.0 rad is outside \[-pi/2, pi/2\]$"):
-        JointLimits(tilt_max=2.0)
+    with pytest.raises(ValueError, match=r"^tilt_max: 3\.5 rad is outside \[-pi, pi\]$"):
+        JointLimits(tilt_max=3.5)
+    assert JointLimits(tilt_max=2.0).over_the_top  # a tilt past the zenith: the head looks back over the top
+    assert not JointLimits().over_the_top
     with pytest.raises(ValueError, match=r"^tilt_min: 0\.5 is above tilt_max 0\.2$"):
         JointLimits(tilt_min=0.5, tilt_max=0.2)
     with pytest.raises(ValueError, match=r"^pan_max: expected a number of radians, got nan$"):
@@ -445,6 +447,16 @@ def test_pushing_past_a_lower_tilt_limit_holds_there() -> None:
     target = quat_from_pan_tilt(-1.0, math.radians(-95.0))
     pan, tilt = project_pan_tilt(target, lim, -1.0, math.radians(-60.0))
     assert abs(pan + 1.0) <= 1e-14 and tilt == math.radians(-60.0)
+
+
+def test_a_tilt_that_reaches_past_the_zenith_goes_on_over_the_top_exactly() -> None:
+    lim = JointLimits.from_degrees(-170.0, 170.0, 0.0, 180.0)
+    assert lim.tilt_max == PI
+    state = (0.3, PI / 2)
+    target = qt.multiply(quat_from_pan_tilt(*state), ry(-0.05))  # 0.05 rad past the zenith
+    pan, tilt = project_pan_tilt(target, lim, *state)
+    assert abs(pan - 0.3) <= 1e-14 and abs(tilt - (PI / 2 + 0.05)) <= 1e-14  # no half-turn of the pan
+    assert qt.angle_between(project_to_gimbal(target, lim, *state), quat_from_pan_tilt(pan, tilt)) <= 1e-15
 
 
 @settings(max_examples=200)

@@ -12,15 +12,29 @@ Pure: no I/O, no clock (the time is the loop's ``now``).
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING, Any
 
-from bridge.control.events import ClearHold, Rate, Recall, Stop
+from bridge.control.events import ClearHold, Goto, Rate, Recall, Stop
+from bridge.pointing.planner import Unreachable, plan_look
+from bridge.pointing.poses import Pose
 
 if TYPE_CHECKING:
     from bridge.daemon.commands.registry import LoopControl
     from bridge.daemon.commands.schema import Command
 
-__all__ = ["clear_faults", "events", "move", "rate", "refusal", "replay_stop", "start_plan"]
+__all__ = [
+    "clear_faults",
+    "events",
+    "look",
+    "move",
+    "rate",
+    "refusal",
+    "replay_stop",
+    "start_plan",
+    "track",
+    "track_stop",
+]
 
 OK: dict[str, Any] = {"ok": True}
 
@@ -87,6 +101,59 @@ def start_plan(cmd: Command, loop: LoopControl, prepared: object = None) -> dict
     plan, reply = loop.make_plan(cmd, prepared)
     loop.start_plan(plan)
     return {"ok": True, **reply}
+
+
+def _deg(x: float) -> float:
+    return round(math.degrees(x), 9) + 0.0
+
+
+def look(cmd: Command, loop: LoopControl, prepared: object = None) -> dict[str, Any]:
+    """Point at a direction (the schema worked out its azimuth and elevation): the pose within the joint
+    limits nearest the current one (the direct or the flipped pose, the nearest pan equivalent), or a
+    refusal naming the limits. It supersedes a replay or a track. About 10 us (``plan_look``)."""
+    why = refusal(cmd, loop)
+    if why is not None:
+        return {"ok": False, "error": why}
+    p, here = loop.params, loop.state.command
+    az, el = float(cmd.args["az"]), float(cmd.args["el"])
+    aim = plan_look(az, el, current=Pose(here[0], here[1]), limits=p.pointing_limits, north_pan=p.north_pan)
+    if isinstance(aim, Unreachable):
+        return {"ok": False, "error": aim.refusal("look")}
+    loop.stop_plan()
+    loop.emit((Goto(pan=aim.pan, tilt=aim.tilt, speed=cmd.args.get("speed")),))
+    reply: dict[str, Any] = {
+        "ok": True,
+        "az_deg": _deg(az),
+        "el_deg": _deg(el),
+        "pan_deg": _deg(aim.pan),
+        "tilt_deg": _deg(aim.tilt),
+        "flipped": aim.flipped,
+    }
+    rng = float(cmd.args.get("range_m", math.inf))
+    if math.isfinite(rng):
+        reply["range_m"] = round(rng, 3)
+    return reply
+
+
+def _tracking(loop: LoopControl) -> bool:
+    return callable(getattr(loop.plan, "track_status", None))
+
+
+def track(cmd: Command, loop: LoopControl, prepared: object = None) -> dict[str, Any]:
+    """Start following a satellite, the sun or the moon (prepared off the loop: the TLE read, the
+    ephemeris loaded); it supersedes a replay or another track."""
+    if loop.params.site is None:  # a reload took the [site] away meanwhile
+        return {"ok": False, "error": "track: no [site] in the config"}
+    return start_plan(cmd, loop, prepared)
+
+
+def track_stop(cmd: Command, loop: LoopControl, prepared: object = None) -> dict[str, Any]:
+    """End the track, if one runs: the gimbal holds where it is (``stopped``: whether one ran)."""
+    if not _tracking(loop):
+        return {"ok": True, "stopped": False}
+    loop.stop_plan()
+    loop.emit((Stop(),))
+    return {"ok": True, "stopped": True}
 
 
 def replay_stop(cmd: Command, loop: LoopControl, prepared: object = None) -> dict[str, Any]:

@@ -176,6 +176,31 @@ REGISTRY = Registry(
         CommandSpec(
             "replay_stop", schema.bare("replay_stop"), True, handler=handlers.replay_stop, supersedes=True
         ),
+        CommandSpec(
+            "look",
+            schema.parse_look,
+            True,
+            handler=handlers.look,
+            supersedes=True,
+            doc="point at a place (enu, geo) or a direction (azel)",
+        ),
+        CommandSpec(
+            "track",
+            schema.parse_track,
+            True,
+            handler=handlers.track,
+            prepare="track",
+            supersedes=True,
+            doc="follow a satellite (tle), the sun or the moon (body)",
+        ),
+        CommandSpec(
+            "track_stop",
+            schema.bare("track_stop"),
+            True,
+            handler=handlers.track_stop,
+            supersedes=True,
+            doc="end the track; the gimbal holds where it is",
+        ),
         CommandSpec("clear_faults", schema.bare("clear_faults"), True, handler=handlers.clear_faults),
         CommandSpec("ball", schema.parse_ball, True, handler=handlers.events),
         CommandSpec("watch", _watch, False, "service", doc="a telemetry stream (the front end serves it)"),

@@ -33,6 +33,7 @@ from bridge.control.events import (
 from bridge.control.kinematics import project
 from bridge.control.params import Params
 from bridge.errors import InputError
+from bridge.pointing.geodesy import enu_to_azel
 from bridge.rotation.balls import viewport_to_ball
 
 __all__ = [
@@ -43,9 +44,11 @@ __all__ = [
     "parse_ball",
     "parse_goto",
     "parse_lease",
+    "parse_look",
     "parse_mapping",
     "parse_rate",
     "parse_replay",
+    "parse_track",
     "show",
 ]
 
@@ -176,14 +179,19 @@ def parse_lease(msg: Mapping[str, Any], params: Params) -> Command:
     return Command("lease", {"action": action, "force": force})
 
 
+def _path(msg: Mapping[str, Any], cmd: str, key: str) -> str:
+    f = msg.get(key)
+    if not isinstance(f, str) or not f:
+        raise MessageError(f"{cmd}: field '{key}' must be a path, got {show(f)}")
+    if "\0" in f or len(f) > 4096:
+        raise MessageError(f"{cmd}: field '{key}' must be a path (no NUL, at most 4096 characters)")
+    return f
+
+
 def parse_replay(msg: Mapping[str, Any], params: Params) -> Command:
     cmd = "replay"
     only(msg, cmd, ("file", "speed", "loop", "interp"))
-    f = msg.get("file")
-    if not isinstance(f, str) or not f:
-        raise MessageError(f"replay: field 'file' must be a path, got {show(f)}")
-    if "\0" in f or len(f) > 4096:
-        raise MessageError("replay: field 'file' must be a path (no NUL, at most 4096 characters)")
+    f = _path(msg, cmd, "file")
     speed = number(msg, cmd, "speed", required=False)
     if speed is not None and not speed > 0:
         raise MessageError(f"replay: field 'speed' must be positive, got {speed!r}")
@@ -299,6 +307,99 @@ def parse_rate(msg: Mapping[str, Any], params: Params) -> Command:
             f"rate: field 'timeout_s' must be in (0, {MAX_RATE_TIMEOUT_S:g}] s, got {timeout:g}"
         )
     return Command(cmd, {"rates": (rates[0], rates[1], rates[2]), "timeout": timeout})
+
+
+def _vector(msg: Mapping[str, Any], cmd: str, key: str, n: int, shape: str) -> list[float]:
+    v = msg[key]
+    if not isinstance(v, list) or len(v) != n:
+        raise MessageError(f"{cmd}: field '{key}' must be {shape}, got {show(v)}")
+    out: list[float] = []
+    for i, c in enumerate(v):
+        if isinstance(c, bool) or not isinstance(c, (int, float)) or not _finite(c):
+            raise MessageError(f"{cmd}: field '{key}[{i}]' must be a finite number, got {show(c)}")
+        out.append(float(c))
+    return out
+
+
+LOOK_FORMS = ("enu", "geo", "azel")
+
+
+def parse_look(msg: Mapping[str, Any], params: Params) -> Command:
+    """``look``: one of ``enu: [E, N, U]`` (metres east, north, up of the rig), ``geo: [lat_deg, lon_deg,
+    alt_m]`` (WGS84, height above the ellipsoid; needs ``[site]``) or ``azel: [az_deg, el_deg]``, and an
+    optional ``speed_deg_s``. The direction is worked out here (azimuth, elevation, range); the loop picks
+    the pose (``handlers.look``)."""
+    cmd = "look"
+    only(msg, cmd, (*LOOK_FORMS, "speed_deg_s"))
+    given = [k for k in LOOK_FORMS if k in msg]
+    if len(given) != 1:
+        raise MessageError(
+            "look: give one of 'enu': [E, N, U], 'geo': [lat_deg, lon_deg, alt_m] or 'azel': [az_deg, el_deg]"
+        )
+    form = given[0]
+    speed = _speed(msg, cmd, "speed_deg_s", params)
+    if form == "azel":
+        az_deg, el_deg = _vector(msg, cmd, "azel", 2, "[az_deg, el_deg]")
+        if not -90.0 <= el_deg <= 90.0:
+            raise MessageError(f"look: field 'azel[1]': elevation {el_deg:g} is outside [-90, 90]")
+        el = math.copysign(math.pi / 2, el_deg) if abs(el_deg) == 90.0 else math.radians(el_deg)
+        az, rng = math.radians(az_deg % 360.0), math.inf
+    elif form == "enu":
+        e, n, u = _vector(msg, cmd, "enu", 3, "[east_m, north_m, up_m]")
+        try:
+            az, el, rng = enu_to_azel(e, n, u)
+        except InputError:
+            raise MessageError(
+                f"look: field 'enu': {show([e, n, u])} is the rig's own position and has no direction"
+            ) from None
+    else:
+        if params.site is None:
+            raise MessageError("look: no [site] in the config")
+        lat, lon, alt = _vector(msg, cmd, "geo", 3, "[lat_deg, lon_deg, alt_m]")
+        if not -90.0 <= lat <= 90.0:
+            raise MessageError(f"look: field 'geo[0]': latitude {lat:g} is outside [-90, 90]")
+        if not -180.0 <= lon <= 360.0:
+            raise MessageError(f"look: field 'geo[1]': longitude {lon:g} is outside [-180, 360]")
+        if not -1e7 <= alt <= 1e9:
+            raise MessageError(f"look: field 'geo[2]': height {alt:g} m is outside [-1e7, 1e9] m")
+        lat_r = math.copysign(math.pi / 2, lat) if abs(lat) == 90.0 else math.radians(lat)
+        try:
+            az, el, rng = params.site.azel_of_geodetic(lat_r, math.radians(lon), alt)
+        except InputError:
+            raise MessageError(
+                f"look: field 'geo': {show([lat, lon, alt])} is the rig's own position and has no direction"
+            ) from None
+    return Command(cmd, {"form": form, "az": az, "el": el, "range_m": rng, "speed": speed})
+
+
+TRACK_BODIES = ("sun", "moon")
+MAX_TLE_NAME = 128
+
+
+def parse_track(msg: Mapping[str, Any], params: Params) -> Command:
+    """``track``: ``tle`` (a TLE file on the daemon's machine) with an optional ``name`` (a name line of
+    the file; without it the first satellite), or ``body``: sun or moon. Needs ``[site]``."""
+    cmd = "track"
+    only(msg, cmd, ("tle", "name", "body"))
+    if params.site is None:
+        raise MessageError("track: no [site] in the config")
+    if ("tle" in msg) == ("body" in msg):
+        raise MessageError("track: give either 'tle' (a TLE file, with an optional 'name') or 'body'")
+    if "body" in msg:
+        if "name" in msg:
+            raise MessageError("track: field 'name' goes with 'tle' (a satellite of the file), not 'body'")
+        body = msg["body"]
+        if body not in TRACK_BODIES:
+            raise MessageError(f"track: field 'body' must be sun or moon, got {show(body)}")
+        return Command(cmd, {"body": body})
+    path = _path(msg, cmd, "tle")
+    name = msg.get("name")
+    if name is not None:
+        if not isinstance(name, str) or not name.strip():
+            raise MessageError(f"track: field 'name' must be a satellite's name, got {show(name)}")
+        if len(name) > MAX_TLE_NAME or any(not c.isprintable() for c in name):
+            raise MessageError(f"track: field 'name' must be up to {MAX_TLE_NAME} printable characters")
+    return Command(cmd, {"tle": path, "name": name})
 
 
 def parse_ball(msg: Mapping[str, Any], params: Params) -> Command:

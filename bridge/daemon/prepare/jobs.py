@@ -6,6 +6,10 @@ names and returns a ready result the loop only has to install.
   numpy arrays are handed over out of band).
 - ``config`` (SIGHUP): the config file re-read and checked, merged with the running one (the bus and
   the joints stay), and the step's parameters computed.
+- ``track`` (``track``): the TLE file read and checked and the satellite picked, or the ephemeris of the
+  sun and the moon loaded (:mod:`bridge.daemon.track`); ``track_plan``: a running track's re-plan (the
+  sky positions over the horizon ahead and the pass planned through them), which the track submits
+  itself every few seconds.
 
 A job raises :class:`~bridge.errors.InputError` (one line naming the file, line or key) for bad input;
 :func:`run_job` turns it into ``(False, message)``. These run in the preparer's child process
@@ -20,17 +24,20 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from bridge.clock import Clock
 from bridge.config import Config, load_config
 from bridge.control.params import Params, params_from_config
 from bridge.errors import InputError
-from bridge.keyframes import load_keyframes
-from bridge.tour import Tour
+from bridge.keyframes import Keyframes, load_keyframes
+from bridge.pointing.poses import Pose
+from bridge.tour import JointTour, Tour, plan_azel_tour
 
 __all__ = [
     "JOBS",
     "PlanContext",
     "PreparedConfig",
     "PreparedTour",
+    "azel_tour",
     "prepare_config",
     "prepare_tour",
     "run_job",
@@ -40,16 +47,19 @@ __all__ = [
 @dataclass(frozen=True)
 class PlanContext:
     """What the loop gives a prepared command to become its plan: the step's parameters now, the config
-    and one servo tick per joint (how close "arrived" is)."""
+    and one servo tick per joint (how close "arrived" is); for a plan that keeps planning off the loop (a
+    track), the preparer's ``submit`` and the loop's clock."""
 
     params: Params
     config: Config
     tolerance: tuple[float, ...]
+    submit: Callable[[str, object, Callable[[bool, object], None]], object] | None = None
+    clock: Clock | None = None
 
 
 @dataclass(frozen=True)
 class PreparedTour:
-    tour: Tour
+    tour: Tour | JointTour
     keyframes: int
     duration_s: float
     name: str
@@ -87,9 +97,31 @@ def prepare_tour(payload: Mapping[str, Any]) -> PreparedTour:
     params: Params = payload["params"]
     path = str(args["file"])
     keyframes = load_keyframes(path, regular_only=True)
-    check_tour(keyframes, params)
-    tour = Tour(keyframes, args["interp"])
+    tour: Tour | JointTour
+    if keyframes.is_azel:
+        tour = azel_tour(keyframes, params, str(args["interp"]))
+    else:
+        check_tour(keyframes, params)
+        tour = Tour(keyframes, args["interp"])
     return PreparedTour(tour, len(keyframes), keyframes.times[-1] - keyframes.times[0], path)
+
+
+def azel_tour(keyframes: Keyframes, params: Params, interp: str = "slerp") -> JointTour:
+    """Az/el keyframes planned for the rig of ``params`` (its joint and motion limits, its north) from
+    the home pose (the approach then glides from wherever the head is to the first keyframe): the same
+    planner as a look or a track. They are interpolated in the joints: ``interp`` must be the default."""
+    if interp != "slerp":
+        raise InputError(
+            f"{keyframes.source}: az/el keyframes are interpolated linearly in the joints; "
+            f"--interp {interp} is for quaternion keyframes"
+        )
+    return plan_azel_tour(
+        keyframes,
+        current=Pose(params.home[0], params.home[1]),
+        limits=params.pointing_limits,
+        motion=params.motion_limits,
+        north_pan=params.north_pan,
+    )
 
 
 def prepare_config(payload: Mapping[str, Any]) -> PreparedConfig:
@@ -111,7 +143,24 @@ def prepare_config(payload: Mapping[str, Any]) -> PreparedConfig:
     return PreparedConfig(cfg, params, tuple(warnings))
 
 
-JOBS: dict[str, Callable[[Mapping[str, Any]], object]] = {"tour": prepare_tour, "config": prepare_config}
+def _track(payload: Mapping[str, Any]) -> object:
+    from bridge.daemon.track import prepare_track
+
+    return prepare_track(payload)
+
+
+def _track_plan(payload: Mapping[str, Any]) -> object:
+    from bridge.daemon.track import plan_track_job
+
+    return plan_track_job(payload)
+
+
+JOBS: dict[str, Callable[[Mapping[str, Any]], object]] = {
+    "tour": prepare_tour,
+    "config": prepare_config,
+    "track": _track,
+    "track_plan": _track_plan,
+}
 
 
 def run_job(kind: str, payload: Mapping[str, Any]) -> tuple[bool, object]:

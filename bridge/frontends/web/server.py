@@ -86,6 +86,11 @@ MAX_GREETING = 16  # connections that have not said hello yet; the oldest is clo
 REFUSED = {
     "replay": "replay reads a file on the daemon's machine; start it there (bridge ctl replay FILE)",
 }
+#: Fields the console refuses in a command it otherwise passes on: they name a file on the daemon's machine.
+REFUSED_FIELDS = {
+    ("track", "tle"): "a TLE file is read on the daemon's machine; start it there (bridge ctl track --tle "
+    "FILE), or track a body (sun, moon) from here",
+}
 CLOSE_AUTH = 4401
 CLOSE_HELLO = 4400
 CLOSE_FULL = 4503
@@ -463,10 +468,13 @@ class WebConsole:
                 reply["id"] = ident
             self._queue(page, reply)
             return
-        if isinstance(cmd, str) and cmd in REFUSED:
+        refused = REFUSED.get(cmd) if isinstance(cmd, str) else None
+        if refused is None and isinstance(msg, dict):
+            refused = next((why for (c, key), why in REFUSED_FIELDS.items() if c == cmd and key in msg), None)
+        if refused is not None:
             self._queue(
                 page,
-                {"type": "reply", "cmd": cmd, "id": ident, "ok": False, "error": f"{cmd}: {REFUSED[cmd]}"},
+                {"type": "reply", "cmd": cmd, "id": ident, "ok": False, "error": f"{cmd}: {refused}"},
             )
             return
         if page.in_flight >= MAX_IN_FLIGHT:
