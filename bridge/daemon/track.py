@@ -154,14 +154,17 @@ def plan_track_job(payload: Mapping[str, Any]) -> TrackPlan:
         where = sky.body_track(target.body, site, whens)
     second = timedelta(seconds=1)
     samples = [(t0 + (w - start) / second, p.az, p.el) for w, p in zip(whens, where, strict=True)]
-    return plan_track(
-        samples,
-        current=payload["current"],
-        limits=payload["limits"],
-        motion=payload["motion"],
-        north_pan=float(payload["north_pan"]),
-        now=t0,
-    )
+    try:
+        return plan_track(
+            samples,
+            current=payload["current"],
+            limits=payload["limits"],
+            motion=payload["motion"],
+            north_pan=float(payload["north_pan"]),
+            now=t0,
+        )
+    except ValueError as exc:  # a sample the planner cannot take (a non-finite position)
+        raise InputError(f"{target.name}: cannot plan the track: {exc}") from None
 
 
 # -- the result, and the plan on the loop ------------------------------------------------------------------
@@ -258,7 +261,11 @@ class TrackRun:
         }
         self._busy = True
         self._next = now + self.replan_s
-        self._submit("track_plan", payload, self._done)
+        try:
+            self._submit("track_plan", payload, self._done)
+        except Exception as exc:  # an inline preparer's job failing must not stop the loop
+            log.exception("%s: re-planning failed", self.name)
+            self._done(False, f"internal error: {exc}")
 
     def _done(self, ok: bool, value: object) -> None:
         """The preparer's answer (from its thread, or inline on a fake clock)."""
@@ -266,15 +273,24 @@ class TrackRun:
             self._incoming = value
             self.problem = None
         else:
+            if str(value) != self.problem:  # once, not every few seconds
+                log.warning("%s: re-planning failed: %s", self.name, value)
             self.problem = str(value)
-            log.warning("%s: re-planning failed: %s", self.name, value)
         self._busy = False
 
     def _note(self, plan: TrackPlan, now: float) -> None:
+        """Log an overrun once (a re-plan finds the same one again, its times shifted by the new grid)."""
         over = plan.overrun_after(now)
-        if over is not None and over != self._warned:
-            self._warned = over
+        seen = self._warned
+        if over is None:
+            return
+        if (
+            seen is None
+            or (over.kind, over.joint) != (seen.kind, seen.joint)
+            or over.t_start > seen.t_end + 1.0
+        ):
             log.warning("%s: %s", self.name, _describe(over, now))
+        self._warned = over
 
     # -- what other threads read ------------------------------------------------------------------------
     def track_status(self, t: float) -> dict[str, Any]:

@@ -13,6 +13,7 @@ two per tick.
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
 import math
 from collections.abc import Callable, Sequence
@@ -82,11 +83,15 @@ class TrackPlan:
 
     def locate(self, t: float, hint: int = 0) -> int:
         """The sample ``i`` with ``t[i] <= t < t[i + 1]`` (0 before the first, the last after the end),
-        searched forward from ``hint`` (the loop's last answer: amortised O(1) per tick)."""
+        searched forward from ``hint`` (the loop's last answer: O(1) per tick), else by bisection."""
         ts = self.t
-        i = hint if 0 <= hint < len(ts) and ts[hint] <= t else 0
         last = len(ts) - 1
+        if not (0 <= hint <= last and ts[hint] <= t):
+            return max(bisect.bisect_right(ts, t) - 1, 0)
+        i = hint
         while i < last and ts[i + 1] <= t:
+            if i - hint > 8:  # far from the hint (a first call, a jump): search instead
+                return bisect.bisect_right(ts, t) - 1
             i += 1
         return i
 

@@ -458,3 +458,48 @@ def test_a_track_azimuth_runs_from_the_sites_north_pan() -> None:
         state["el_deg"], abs=0.01
     )
     assert D(pan) == pytest.approx(40.0 - state["az_deg"], abs=0.01)  # pan = north_pan - az
+
+
+def test_a_replay_of_azel_keyframes_over_the_socket_is_planned_for_the_rig(tmp_path: Path) -> None:
+    rig = rig_at(rig_toml(site=MUNICH, north=5.0, tilt=(0.0, 180.0)), OVERHEAD)
+    tour = tmp_path / "zenith.csv"
+    tour.write_text("t,az_deg,el_deg\n0,20,30\n1,20,90\n2,200,30\n")
+    reply = ask(rig, {"cmd": "replay", "file": str(tour)})
+    assert reply == {"ok": True, "keyframes": 3, "duration_s": 2.0}
+    rig.run(5.0)
+    pan, tilt = rig.daemon.state.command[:2]
+    assert D(pan) == pytest.approx(-15.0, abs=1e-9) and D(tilt) == pytest.approx(150.0, abs=1e-9)  # flipped
+    assert D(off(pan, tilt, R(5.0), R(200.0), R(30.0))) < 1e-9
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t,az_deg,el_deg\n0,20,30\n1,20,-10\n")  # below the 0..180 tilt
+    assert ask(rig, {"cmd": "replay", "file": str(bad)}) == {
+        "ok": False,
+        "error": f"replay: {bad}:3: azimuth 20, elevation -10 is outside the joint limits "
+        "(pan -170..170 deg, tilt 0..180 deg)",
+    }
+
+
+def test_a_live_track_is_re_planned_by_the_preparer_process(monkeypatch: pytest.MonkeyPatch) -> None:
+    import time
+
+    from bridge.daemon.prepare import ProcessPreparer
+    from tests.live_daemon import live_daemon
+
+    monkeypatch.setattr(track_mod, "REPLAN_S", 0.2)
+    cfg = rig_toml(site=MUNICH, tilt=(-90.0, 180.0))
+    with live_daemon(cfg, preparer=ProcessPreparer()) as live:
+        assert live.service.ask({"cmd": "track", "body": "moon"}, "test", timeout=60.0) == {
+            "ok": True,
+            "name": "moon",
+            "target": "body",
+        }
+        run = live.daemon.plan
+        assert isinstance(run, track_mod.TrackRun)
+        end = time.monotonic() + 30.0
+        while run.plans < 3:  # three plans made in the child process and swapped in by the loop
+            assert time.monotonic() < end, (run.plans, run.problem)
+            time.sleep(0.02)
+        state = live.service.view.state_reply()["track"]
+        assert state["name"] == "moon" and state["problem"] is None
+        assert state["pose"] in ("direct", "flipped", "keyhole")  # every direction is reachable here
+        assert live.daemon.stats.limit_violations == 0

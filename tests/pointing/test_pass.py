@@ -231,3 +231,43 @@ def test_every_planned_pose_is_within_the_limits_and_on_target(
         assert e <= (KEYHOLE_TOLERANCE + 1e-9 if p.kind == "keyhole" else 1e-9)
         if p.kind != "keyhole" and abs(p.tilt - math.pi / 2) > 1e-6:
             assert (p.kind == "flipped") == (p.tilt > math.pi / 2)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.floats(-5.0, 400.0), st.integers(0, 400))
+def test_a_track_plan_locates_any_time_from_any_hint(t: float, hint: int) -> None:
+    from bridge.pointing.track import plan_track
+
+    samples = great_circle_pass(0.0)
+    plan = plan_track(samples, current=Pose(R(-30.0), 0.0), limits=OVER, motion=FAST)
+    i = plan.locate(t, hint)
+    times = plan.t
+    assert (i == 0 and t < times[0]) or times[i] <= t
+    assert i == len(times) - 1 or t < times[i + 1]
+    pan, tilt = plan.pose(t, i)
+    j = min(max(i, 0), len(times) - 2)
+    f = min(max((t - times[j]) / (times[j + 1] - times[j]), 0.0), 1.0)
+    assert pan == pytest.approx(plan.pan[j] + f * (plan.pan[j + 1] - plan.pan[j]), abs=1e-12)
+    assert tilt == pytest.approx(plan.tilt[j] + f * (plan.tilt[j + 1] - plan.tilt[j]), abs=1e-12)
+
+
+def test_a_track_waits_at_the_rising_point_and_reports_a_slew_that_cannot_make_it() -> None:
+    from bridge.pointing.track import plan_track
+
+    # 30 samples below the horizon (azimuth 30, elevation -5), then the pass rises there
+    below = [(float(k), R(30.0), R(-5.0)) for k in range(30)]
+    samples = below + [(t + 30.0, az, el) for t, az, el in great_circle_pass(0.0)]
+    plan = plan_track(samples, current=Pose(R(100.0), 0.0), limits=OVER, motion=FAST, now=0.0)
+    rise = 30
+    assert plan.kind[:rise] == ("hold",) * rise and plan.kind[rise] == "direct"
+    assert set(plan.hold[:rise]) == {"below every reachable pose"} and plan.hold[rise] is None
+    assert {(p, t) for p, t in zip(plan.pan[:rise], plan.tilt[:rise], strict=True)} == {
+        (plan.pan[rise], plan.tilt[rise])
+    }  # waiting where it rises, not where it was
+    assert plan.pan[rise] == pytest.approx(R(-30.0)) and plan.overruns == ()  # no jump at the rise
+    assert plan.error[0] == pytest.approx(R(6.0), abs=1e-9)  # 5 deg below, seen from 1 deg up
+    # half a second before the rise, the slew of 130 deg of pan (0.85 s) cannot make it
+    late = plan_track(samples[rise - 1 :], current=Pose(R(100.0), 0.0), limits=OVER, motion=FAST, now=29.5)
+    assert late.overruns[0].kind == "slew" and late.overruns[0].joint == "pan"
+    assert late.overruns[0].needed == pytest.approx(FAST.move_time(R(130.0)))
+    assert (late.overruns[0].t_start, late.overruns[0].t_end) == (29.5, 30.0)
