@@ -6,7 +6,8 @@
 The daemon runs as ``bridge run`` does (trackball, control socket, policies); each keyframe is where
 the camera is (the servos' present position; the commanded one while a read fails), ``--rate`` times a
 second (default 10) or once per press of button ``N``. Times start at 0 and increase strictly. A pan-tilt
-rig writes ``{"t", "pan_deg", "tilt_deg"}`` lines, a rig with a roll joint ``{"t", "q"}``. The file is
+rig writes ``{"t", "pan_deg", "tilt_deg"}`` lines (``{"t", "q"}`` where the tilt is past +-90 deg, over the
+top), a rig with a roll joint ``{"t", "q"}``. The file is
 written to a temporary name and renamed into place when the recording stops (Ctrl-C included): what was
 recorded is kept, and OUT never holds half a line.
 
@@ -92,7 +93,8 @@ class Recorder:
         self.lines.append(self.line(t, where))
 
     def line(self, t: float, joints: tuple[float, float, float]) -> str:
-        if self.has_roll:
+        # a tilt past +-90 deg (a tilt joint that looks over the top) is no elevation: write the orientation
+        if self.has_roll or abs(joints[1]) > math.pi / 2:
             from bridge.control.kinematics import quat_from_joints
 
             return json.dumps({"t": t, "q": [c + 0.0 for c in quat_from_joints(joints)]})

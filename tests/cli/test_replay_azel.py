@@ -205,3 +205,17 @@ def test_a_live_azel_replay_ends_flipped_on_the_servos(tmp_path: Path, sim: Sim)
     assert pointing_error(last[3], last[4], 200.0, 30.0) < 1e-6
     assert last[5] is not None and last[6] is not None
     assert abs(last[5] - last[3]) <= TICK_DEG and abs(last[6] - last[4]) <= TICK_DEG  # the servos are there
+
+
+def test_a_recorded_pose_over_the_top_is_written_as_its_orientation() -> None:
+    from bridge.cli.record import Recorder
+    from bridge.keyframes import parse_jsonl
+    from bridge.rotation.gimbal import quat_from_pan_tilt
+
+    rec = Recorder(rate=10.0, button=None, has_roll=False)
+    text = rec.line(0.0, (R(10.0), R(40.0), 0.0)) + "\n" + rec.line(0.5, (R(10.0), R(130.0), 0.0)) + "\n"
+    first, second = (json.loads(line) for line in text.splitlines())
+    assert first == {"t": 0.0, "pan_deg": pytest.approx(10.0), "tilt_deg": pytest.approx(40.0)}
+    assert set(second) == {"t", "q"}  # tilt 130 is no elevation: the camera's orientation, upside down
+    kf = parse_jsonl(text, "rec.jsonl")  # and it loads: bridge replay plays it back
+    assert kf.quats[1] == pytest.approx(quat_from_pan_tilt(R(10.0), R(130.0)))
