@@ -8,7 +8,8 @@ come in as timezone-aware datetimes or Julian dates, angles are radians, lengths
 - :mod:`~bridge.pointing.site`: the ``[site]`` table as a :class:`Site`.
 - :mod:`~bridge.pointing.poses`: the direct and flipped poses of a direction, joint and motion limits.
 - :mod:`~bridge.pointing.planner`: the nearest pose for a look, the whole-pass plan for a track, refusals.
-- :mod:`~bridge.pointing.track`: sampling a moving target into the planner's track.
+- :mod:`~bridge.pointing.track`: sampling a moving target into the planner's track, and the planned track
+  in the compact form the daemon's loop follows (:class:`TrackPlan`).
 - :mod:`~bridge.pointing.tle`: TLE files. :mod:`~bridge.pointing.sky`: SGP4, the sun and the moon (the
   optional extra ``track``; imported lazily, one clear error where it is missing).
 """
@@ -29,7 +30,7 @@ from bridge.pointing.planner import (
 from bridge.pointing.poses import MotionLimits, PanTiltLimits, Pose, azel_of_pose, direct_pose, flipped_pose
 from bridge.pointing.site import Site
 from bridge.pointing.tle import Tle, load_tle, parse_tle, read_tle_file, select_tle
-from bridge.pointing.track import sample_track
+from bridge.pointing.track import TrackPlan, plan_track, sample_track
 
 __all__ = [
     "Aim",
@@ -42,6 +43,7 @@ __all__ = [
     "Pose",
     "Site",
     "Tle",
+    "TrackPlan",
     "Unreachable",
     "azel_of_pose",
     "direct_pose",
@@ -54,6 +56,7 @@ __all__ = [
     "parse_tle",
     "plan_look",
     "plan_pass",
+    "plan_track",
     "read_tle_file",
     "sample_track",
     "select_tle",
