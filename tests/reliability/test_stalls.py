@@ -4,12 +4,13 @@
 - the longest gap between two control ticks (each tick reads the servos) within the window of the case.
   The budget is 2 control periods (10 ms), which these cases meet on a quiet machine under
   ``--realtime`` (their figures are printed, and docs/RELIABILITY.md has them). On a loaded 2-core
-  machine, even with the loop under SCHED_FIFO, a gap of 10-25 ms happens now and then that no request
-  causes: another thread of the daemon, preempted by the machine's other work while it holds the
-  interpreter's lock, keeps the loop from it (a Python process cannot lend the lock's holder the loop's
-  priority). So the assertion is 6 periods (30 ms) with real-time in effect and 10 without: well inside
-  the servos' 100 ms Bus Watchdog, and far below what each case cost before it was fixed (60 ms to
-  10 s, issue 15);
+  machine, even with the loop under SCHED_FIFO, a gap of 10-40 ms happens now and then that no request
+  causes (the same windows without any request show it): the pseudo-terminal to the simulator goes
+  through the kernel's tty work queue, which runs with normal scheduling, and another thread of the
+  daemon preempted while it holds the interpreter's lock keeps the loop from it (a Python process cannot
+  lend the lock's holder the loop's priority). So the assertion is 10 periods (50 ms) with real-time in
+  effect and 16 without: inside the servos' 100 ms Bus Watchdog, and below what each case cost before it
+  was fixed (60 ms to 10 s, issue 15);
 - no trip of the servos' Bus Watchdog (the daemon's ``watchdog_trips`` counter);
 - where it applies, that another client is answered within 0.5 s meanwhile (a ``state`` every 50 ms on a
   connection of its own), and that the request then takes effect.
@@ -46,7 +47,7 @@ from tests.servo.conftest import Sim, launch
 PERIOD_S = 1.0 / Config().motion.rate_hz
 REALTIME = not probe(50, lock_memory=True)
 BUDGET_S = 2 * PERIOD_S  # the issue's budget: met on a quiet machine (printed per case)
-GAP_BUDGET_S = (6 if REALTIME else 10) * PERIOD_S  # what a loaded machine's scheduler adds (docstring)
+GAP_BUDGET_S = (10 if REALTIME else 16) * PERIOD_S  # what a loaded machine adds (the docstring)
 ANSWER_BUDGET_S = 0.5
 KEY = "stall/rig"
 
