@@ -60,7 +60,11 @@ def add_zenoh_args(p: argparse.ArgumentParser, *, listen: bool) -> None:
             action="append",
             type=endpoint,
             metavar="ENDPOINT",
-            help="listen on ENDPOINT, e.g. tcp/0.0.0.0:7447 (repeatable; replaces remote.listen)",
+            help=(
+                "listen on ENDPOINT, e.g. tls/0.0.0.0:7447 with --zenoh-config for the certificates "
+                "(plain tcp/ only on a network you trust: docs/SECURITY.md; repeatable; replaces "
+                "remote.listen)"
+            ),
         )
     g.add_argument(
         "--zenoh-connect",
