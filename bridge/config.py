@@ -477,7 +477,9 @@ class RemoteConfig:
         "", "key expression of this rig (bridge run); empty: remote operation off", check=_check_rig_key
     )
     mode: Literal["peer", "client"] = _f("peer", "Zenoh mode: peer (direct links) or client (via a router)")
-    listen: list[str] = _f([], "endpoints to listen on, e.g. tcp/0.0.0.0:7447")
+    listen: list[str] = _f(
+        [], "endpoints to listen on, e.g. tls/0.0.0.0:7447 (plain tcp/ only on a trusted network)"
+    )
     connect: list[str] = _f([], "endpoints to connect to (a peer or a router)")
     multicast_scouting: bool = _f(False, "find peers by UDP multicast on the LAN (off: only the endpoints)")
     zenoh_config: str = _f("", "Zenoh JSON5 config file (TLS, access control); the keys above apply on top")
