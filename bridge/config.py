@@ -658,6 +658,20 @@ class RotatorConfig:
     move_speed_deg_s: float = _f(
         30.0, "angular speed of rotctld's M at speed 100", unit="deg/s", lo=0.0, hi=100000.0, lo_open=True
     )
+    north_pan_deg: float | None = _f(
+        None,
+        "pan at which the rig faces north (az = north_pan_deg - pan); unset: site.north_pan_deg, or 0 "
+        "without a [site]",
+        unit="deg",
+        lo=-360.0,
+        hi=360.0,
+    )
+
+    def north_pan_rad(self, site: SiteConfig | None) -> float:
+        """The pan (rad) that faces north: this table's ``north_pan_deg``, else the site's, else 0."""
+        if self.north_pan_deg is not None:
+            return math.radians(self.north_pan_deg)
+        return site.north_pan_rad if site is not None else 0.0
 
 
 def _check_signing_key_file(path: str) -> str | None:
@@ -853,6 +867,8 @@ def _where(source: str, path: str) -> str:
 
 def _type_name(tp: Any) -> str:
     origin = get_origin(tp)
+    if origin is types.UnionType or origin is typing.Union:
+        return " or ".join(_type_name(a) for a in get_args(tp) if a is not type(None))
     if origin is Literal:
         return " or ".join(repr(a) for a in get_args(tp))
     if origin in (list, Sequence):
@@ -903,7 +919,7 @@ def _value(tp: Any, value: Any, source: str, path: str, f: dataclasses.Field[Any
     origin = get_origin(tp)
     if origin is types.UnionType or origin is typing.Union:
         present = [a for a in get_args(tp) if a is not type(None)]
-        if len(present) == 1 and dataclasses.is_dataclass(present[0]):  # an optional table
+        if len(present) == 1:  # an optional table or key (TOML has no null: a given value is one)
             return _value(present[0], value, source, path, f)
         raise TypeError(f"unsupported config type at {path}")
     if dataclasses.is_dataclass(tp) and isinstance(tp, type):
@@ -1086,6 +1102,9 @@ def dump_config(cfg: Config) -> str:
             if f.metadata.get("internal"):
                 continue
             value = getattr(obj, f.name)
+            if value is None:  # an optional key left unset (TOML has no null)
+                lines.append(f"# {f.name}: unset ({f.metadata['doc']})")
+                continue
             text = f"{value:#o}" if f.name == "mode" and isinstance(value, int) else _toml_value(value)
             lines.append(f"{f.name} = {text}")
 
@@ -1154,8 +1173,11 @@ def reference_markdown() -> str:
                 continue
             meta = f.metadata
             value = getattr(obj, f.name)
-            shown = f"{value:#o}" if f.name == "mode" and isinstance(value, int) else _toml_value(value)
-            shown = "required" if meta.get("required") else f"`{shown}`"
+            if value is None:
+                shown = "unset"
+            else:
+                shown = f"{value:#o}" if f.name == "mode" and isinstance(value, int) else _toml_value(value)
+                shown = "required" if meta.get("required") else f"`{shown}`"
             lo, hi, unit = meta.get("lo"), meta.get("hi"), meta.get("unit") or ""
             rng = ""
             if lo is not None and hi is not None:

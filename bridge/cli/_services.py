@@ -18,7 +18,9 @@ from typing import TYPE_CHECKING, Any, TypeAlias
 if TYPE_CHECKING:
     from bridge.daemon.build import FrontEnd
 
-__all__ = ["OptionHook", "ServiceHook"]
+__all__ = ["ConfigHook", "OptionHook", "ServiceHook"]
 
 OptionHook: TypeAlias = Callable[[argparse.ArgumentParser], None]
 ServiceHook: TypeAlias = "Callable[[argparse.Namespace, Any], FrontEnd | None]"
+#: The config with what a front end's options set in its place (``bridge run --print-config`` shows it).
+ConfigHook: TypeAlias = Callable[[argparse.Namespace, Any], Any]

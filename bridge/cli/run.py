@@ -20,11 +20,11 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from . import _remote_opts, _web_opts
+from . import _remote_opts, _rotctld_opts, _visca_opts, _web_opts
 from ._one_line import add_parser
 from ._paths import atomic_output, check_output_path
 from ._rig import add_rig_args, handle_signals, load_rig_config, positive_float, write_summary
-from ._services import OptionHook, ServiceHook
+from ._services import ConfigHook, OptionHook, ServiceHook
 
 if TYPE_CHECKING:
     from bridge.daemon.build import DaemonParts, FrontEnd
@@ -67,8 +67,20 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
 
 #: The front ends beside the control socket (``_services``: remote operation, the web console): their
 #: option hooks add options to ``bridge run``, their service hooks return the front end to start.
-OPTION_HOOKS: list[OptionHook] = [_remote_opts.add_run_options, _web_opts.add_options]
-SERVICE_HOOKS: list[ServiceHook] = [_remote_opts.remote_service, _web_opts.service]
+OPTION_HOOKS: list[OptionHook] = [
+    _remote_opts.add_run_options,
+    _web_opts.add_options,
+    _visca_opts.add_options,
+    _rotctld_opts.add_options,
+]
+SERVICE_HOOKS: list[ServiceHook] = [
+    _remote_opts.remote_service,
+    _web_opts.service,
+    _visca_opts.service,
+    _rotctld_opts.service,
+]
+#: What the front ends' options set in the config this run uses (``--print-config`` shows it).
+CONFIG_HOOKS: list[ConfigHook] = [_visca_opts.with_option, _rotctld_opts.with_option]
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -119,6 +131,8 @@ def with_options(args: argparse.Namespace, cfg: Any) -> Any:
 
         remote = remote_config(args, cfg)
         cfg = dataclasses.replace(cfg, remote=dataclasses.replace(remote, key=args.remote))
+    for hook in CONFIG_HOOKS:
+        cfg = hook(args, cfg)
     return cfg
 
 

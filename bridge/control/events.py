@@ -14,6 +14,7 @@ from bridge.rotation.quaternion import Quat
 __all__ = [
     "ClearHold",
     "Event",
+    "Forget",
     "Goto",
     "Home",
     "InputLost",
@@ -120,6 +121,14 @@ class Store:
 
 
 @dataclass(frozen=True, slots=True)
+class Forget:
+    """Forget preset ``name`` (nothing when there is none); a preset of the config file comes back when
+    the config is re-read."""
+
+    name: str
+
+
+@dataclass(frozen=True, slots=True)
 class Recenter:
     """End the drag; the virtual cursor returns to the centre."""
 
@@ -153,6 +162,7 @@ Event = (
     | Home
     | Recall
     | Store
+    | Forget
     | Recenter
     | SetHold
     | ClearHold

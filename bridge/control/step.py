@@ -29,6 +29,7 @@ from bridge.control import mappings as mp
 from bridge.control.events import (
     ClearHold,
     Event,
+    Forget,
     Goto,
     Home,
     InputLost,
@@ -508,6 +509,8 @@ def step(state: State, events: Iterable[Event], now: float, params: Params) -> t
             w.recall(ev.name)
         elif isinstance(ev, Store):
             w.store(ev.name)
+        elif isinstance(ev, Forget):
+            s.presets = {k: v for k, v in s.presets.items() if k != ev.name}
         elif isinstance(ev, Recenter):
             s.cursor = mp.REST
         elif isinstance(ev, SetHold):

@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from bridge.config import MAPPING_MODES, Config, MappingConfig, parse_config
 from bridge.control.events import (
     ClearHold,
+    Forget,
     Goto,
     Home,
     InputLost,
@@ -210,6 +211,11 @@ def test_buttons_home_store_recall_hold_and_mappings() -> None:
     assert d.s.mode == "trackball"
     d.send(Recall("nope"))  # an unknown preset moves nothing
     assert d.s.target == held
+    d.send(Forget("a"))  # forgotten: a recall of it moves nothing; forgetting it again changes nothing
+    d.send(Forget("a"))
+    assert "a" not in d.s.presets
+    d.send(Recall("a"))
+    assert d.s.target == held
 
 
 def test_wheel_actions() -> None:
@@ -316,6 +322,7 @@ events = st.one_of(
     st.builds(SetMapping, st.sampled_from(["arcball", "trackball", "rate", "euler", "next"])),
     st.builds(Store, st.sampled_from(["a", "b"])),
     st.builds(Recall, st.sampled_from(["a", "b"])),
+    st.builds(Forget, st.sampled_from(["a", "b"])),
     st.builds(SetHold, st.sampled_from([None, True, False])),
 )
 

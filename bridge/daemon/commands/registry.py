@@ -165,6 +165,7 @@ REGISTRY = Registry(
         ),
         CommandSpec("preset", schema.parse_preset, True, handler=handlers.move, supersedes=True),
         CommandSpec("store", schema.parse_store, True, handler=handlers.events),
+        CommandSpec("forget", schema.parse_forget, True, handler=handlers.events, doc="forget a preset"),
         CommandSpec("hold", schema.parse_hold, True, handler=handlers.events),
         CommandSpec(
             "recenter", schema.bare("recenter", *schema.RECENTER_EVENTS), True, handler=handlers.events

@@ -20,6 +20,7 @@ from typing import Any
 from bridge.config import MAPPING_MODES
 from bridge.control.events import (
     Event,
+    Forget,
     Goto,
     Home,
     Pointer,
@@ -41,6 +42,7 @@ __all__ = [
     "Command",
     "MessageError",
     "parse_ball",
+    "parse_forget",
     "parse_goto",
     "parse_lease",
     "parse_mapping",
@@ -145,6 +147,12 @@ def parse_store(msg: Mapping[str, Any], params: Params) -> Command:
     only(msg, "store", ("name",))
     name = name_field(msg, "store")
     return Command("store", {"name": name}, (Store(name),))
+
+
+def parse_forget(msg: Mapping[str, Any], params: Params) -> Command:
+    only(msg, "forget", ("name",))
+    name = name_field(msg, "forget")
+    return Command("forget", {"name": name}, (Forget(name),))
 
 
 def parse_hold(msg: Mapping[str, Any], params: Params) -> Command:

@@ -25,7 +25,7 @@ from __future__ import annotations
 import logging
 import threading
 from collections.abc import Callable, Sequence
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 from bridge.clock import Clock
 from bridge.control.events import Event
@@ -36,6 +36,9 @@ from bridge.daemon.commands.schema import Command, MessageError
 from bridge.daemon.commands.ticket import Ticket
 from bridge.daemon.inbox import Inbox
 from bridge.daemon.telemetry import Subscription, TelemetryHub
+
+if TYPE_CHECKING:
+    from bridge.daemon.view import Pose
 
 log = logging.getLogger(__name__)
 
@@ -87,6 +90,9 @@ class DaemonView(Protocol):
 
     def record(self) -> dict[str, Any]:
         """The newest telemetry record."""
+
+    def pose(self) -> Pose:
+        """Where the gimbal is and is going (what protocol servers answer position inquiries with)."""
 
 
 class Job(Protocol):
