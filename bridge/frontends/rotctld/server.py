@@ -191,12 +191,17 @@ class RotctldServer:
                 if not data:
                     return
                 events = reader.feed(data)
-                # every read is charged (whitespace and comments too); beyond the rate: not read for a while
-                wait = bucket.take(clock.monotonic(), max(1, len(events)))
-                if wait > 0 and self._closing.wait(wait):
-                    return
+                if not events:  # a read that finished no command is charged too (whitespace, a comment)
+                    wait = bucket.take(clock.monotonic())
+                    if wait > 0 and self._closing.wait(wait):
+                        return
                 for event in events:
                     if isinstance(event, (Quit, Overlong)):
+                        return
+                    # each command is charged; beyond the rate nothing more is read for a while (the
+                    # kernel's buffers then push back on the sender)
+                    wait = bucket.take(clock.monotonic())
+                    if wait > 0 and self._closing.wait(wait):
                         return
                     self.commands += 1
                     if not self._answer(conn, event, client):
