@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import math
 import re
-import shutil
 import socket
 import subprocess
 import time
@@ -27,7 +26,6 @@ from tests.cli_helpers import run_bridge
 from tests.reliability.harness import PRESENT_POSITION, Bridge, peek, start_bridge, write_config
 from tests.servo.conftest import Sim, launch
 
-ROTCTL = shutil.which("rotctl")
 TICK_DEG = 360.0 / 4096.0
 VISCA_HOST = "127.0.0.2"  # the client binds the camera's port number on every address itself
 
@@ -85,10 +83,18 @@ def rig(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Rig]:
     done.check_limits()
 
 
-def rotctl(rig: Rig, *args: str) -> subprocess.CompletedProcess[str]:
-    assert ROTCTL is not None
-    return subprocess.run([ROTCTL, "-m", "2", "-r", f"127.0.0.1:{rig.rotctld_port}", *args],
-                          capture_output=True, text=True, timeout=30, check=False)  # fmt: skip
+Rotctl = Callable[..., subprocess.CompletedProcess[str]]
+
+
+@pytest.fixture
+def rotctl(rig: Rig, rotctl_exe: str) -> Rotctl:
+    """``rotctl -m 2 -r 127.0.0.1:PORT ARGS`` against the daemon's rotctld."""
+
+    def run(*args: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([rotctl_exe, "-m", "2", "-r", f"127.0.0.1:{rig.rotctld_port}", *args],
+                              capture_output=True, text=True, timeout=30, check=False)  # fmt: skip
+
+    return run
 
 
 def test_the_visca_client_steers_the_servos(rig: Rig) -> None:
@@ -128,12 +134,11 @@ def test_the_visca_completion_comes_when_the_servos_arrive(rig: Rig) -> None:
     rig.bridge.ctl(cmd="lease", action="release")
 
 
-@pytest.mark.skipif(ROTCTL is None, reason="needs hamlib's rotctl (apt-get install libhamlib-utils)")
-def test_rotctl_steers_the_servos_and_its_move_outlives_the_connection(rig: Rig) -> None:
-    done = rotctl(rig, "P", "300", "45")  # az 300: pan 60 (az = 0 - pan, modulo 360)
+def test_rotctl_steers_the_servos_and_its_move_outlives_the_connection(rig: Rig, rotctl: Rotctl) -> None:
+    done = rotctl("P", "300", "45")  # az 300: pan 60 (az = 0 - pan, modulo 360)
     assert done.returncode == 0, done.stderr
     pan, tilt = rig.wait_servos(60.0, 45.0)
-    got = rotctl(rig, "p")
+    got = rotctl("p")
     assert got.returncode == 0, got.stderr
     az, el = (float(x) for x in got.stdout.split())
     # where the servos are (they may have moved a tick between the two reads)
@@ -143,15 +148,15 @@ def test_rotctl_steers_the_servos_and_its_move_outlives_the_connection(rig: Rig)
         pan,
         tilt,
     )
-    assert rotctl(rig, "M", "16", "50").returncode == 0  # right (CW) at 15 deg/s; rotctl quits
+    assert rotctl("M", "16", "50").returncode == 0  # right (CW) at 15 deg/s; rotctl quits
     left = time.monotonic()
-    # five times the 0.2 s deadman after the client went, the target still turns
-    rec = rig.bridge.wait_record(lambda r: r.t > left + 1.0, "a record a second later")
+    # four times the 0.2 s deadman after the client went, the target still turns
+    rec = rig.bridge.wait_record(lambda r: r.t > left + 0.8, "a record 0.8 s later")
     assert rec.target[0] < pan - 10.0 and rec.goal != rec.target
-    assert rotctl(rig, "S").returncode == 0
+    assert rotctl("S").returncode == 0
     stopped = rig.bridge.wait_record(lambda r: r.goal == r.target, "the move stopped", after=time.monotonic())
     rig.wait_servos(*stopped.target)
-    assert rotctl(rig, "K").returncode == 0
+    assert rotctl("K").returncode == 0
     rig.wait_servos(0.0, 0.0)
     rig.bridge.ctl(cmd="lease", action="request", force=True)
     rig.bridge.ctl(cmd="lease", action="release")

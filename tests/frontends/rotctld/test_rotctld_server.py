@@ -14,7 +14,6 @@ import contextlib
 import dataclasses
 import json
 import math
-import shutil
 import socket
 import subprocess
 import time
@@ -31,7 +30,6 @@ from bridge.frontends.rotctld import server as rs
 from bridge.frontends.rotctld.server import RotatorSettings, RotctldServer
 from tests.live_daemon import Live, live_daemon
 
-ROTCTL = shutil.which("rotctl")
 CLIENT = "rotctld:127.0.0.1"
 GOLDEN = json.loads((Path(__file__).resolve().parents[2] / "data" / "rotctld-golden.json").read_text())
 NORTH = 20.0
@@ -157,71 +155,70 @@ def ask(conn: socket.socket, line: bytes, answer_lines: int) -> bytes:
     return out
 
 
-needs_rotctl = pytest.mark.skipif(
-    ROTCTL is None, reason="needs hamlib's rotctl (apt-get install libhamlib-utils)"
-)
+@pytest.fixture
+def rotctl(rig: Rig, rotctl_exe: str) -> Callable[..., subprocess.CompletedProcess[str]]:
+    """``rotctl -m 2 -r 127.0.0.1:PORT ARGS`` against the server."""
+
+    def run(*args: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([rotctl_exe, "-m", "2", "-r", f"127.0.0.1:{rig.port}", *args],
+                              capture_output=True, text=True, timeout=30, check=False)  # fmt: skip
+
+    return run
 
 
-def rotctl(rig: Rig, *args: str) -> subprocess.CompletedProcess[str]:
-    assert ROTCTL is not None
-    return subprocess.run([ROTCTL, "-m", "2", "-r", f"127.0.0.1:{rig.port}", *args],
-                          capture_output=True, text=True, timeout=30, check=False)  # fmt: skip
+Rotctl = Callable[..., subprocess.CompletedProcess[str]]
 
 
 # --- the real client ---------------------------------------------------------------------------------
 
 
-@needs_rotctl
-def test_rotctl_sets_and_reads_the_position(rot: Rig) -> None:
-    done = rotctl(rot, "P", "110", "30")
+def test_rotctl_sets_and_reads_the_position(rot: Rig, rotctl: Rotctl) -> None:
+    done = rotctl("P", "110", "30")
     assert done.returncode == 0, done.stderr
     wait_for(lambda: rot.settled((NORTH - 110.0, 30.0)), "the servos at pan -90, tilt 30")
-    got = rotctl(rot, "p")
+    got = rotctl("p")
     assert (got.returncode, got.stdout) == (0, "110.00\n30.00\n"), got.stderr
     assert rot.service.holder() == CLIENT
-    done = rotctl(rot, "P", "-90", "0")  # az 270: pan -250 or 110; 110 is within the limits
+    done = rotctl("P", "-90", "0")  # az 270: pan -250 or 110; 110 is within the limits
     assert done.returncode == 0, done.stderr
     wait_for(lambda: rot.settled((110.0, 0.0)), "the servos at pan 110")
-    assert rotctl(rot, "p").stdout == "270.00\n0.00\n"
+    assert rotctl("p").stdout == "270.00\n0.00\n"
 
 
-@needs_rotctl
-def test_rotctl_moves_on_after_it_disconnects_until_stopped(rot: Rig) -> None:
-    done = rotctl(rot, "M", "8", "10")  # left (CCW) at 10 % of 300 deg/s; rotctl then quits
+def test_rotctl_moves_on_after_it_disconnects_until_stopped(rot: Rig, rotctl: Rotctl) -> None:
+    done = rotctl("M", "8", "10")  # left (CCW) at 10 % of 300 deg/s; rotctl then quits
     assert done.returncode == 0, done.stderr
     start = rot.server.keeper.refreshes
     wait_for(lambda: rot.server.keeper.refreshes >= start + 6, "six refreshes after the client left")
     pose = rot.service.view.pose()
     assert pose.velocity[0] > 0.0 and rot.servos_deg()[0] > NORTH  # still turning, counter-clockwise
-    assert rotctl(rot, "S").returncode == 0
+    assert rotctl("S").returncode == 0
     wait_for(lambda: not any(rot.service.view.pose().velocity), "stopped")
     assert rot.server.keeper.client is None
-    assert rotctl(rot, "K").returncode == 0  # park: the home pose
+    assert rotctl("K").returncode == 0  # park: the home pose
     wait_for(lambda: rot.settled((0.0, 0.0)), "parked at home")
 
 
-@needs_rotctl
-def test_rotctl_move_ends_at_a_limit(rot: Rig) -> None:
-    assert rotctl(rot, "M", "2", "100").returncode == 0  # up at 300 deg/s to the tilt limit, 90
+def test_rotctl_move_ends_at_a_limit(rot: Rig, rotctl: Rotctl) -> None:
+    assert rotctl("M", "2", "100").returncode == 0  # up at 300 deg/s to the tilt limit, 90
     wait_for(lambda: rot.server.keeper.client is None, "the move over at the limit")
     wait_for(lambda: rot.settled((NORTH, 90.0)), "the servos at el 90")
-    assert rotctl(rot, "p").stdout == "0.00\n90.00\n"
+    assert rotctl("p").stdout == "0.00\n90.00\n"
 
 
-@needs_rotctl
-def test_rotctl_gets_the_refusals(rot: Rig) -> None:
-    beyond = rotctl(rot, "P", "195", "10")  # pan -175 or 185: neither within +-170
+def test_rotctl_gets_the_refusals(rot: Rig, rotctl: Rotctl) -> None:
+    beyond = rotctl("P", "195", "10")  # pan -175 or 185: neither within +-170
     assert beyond.returncode != 0 and "Invalid parameter" in beyond.stdout + beyond.stderr
-    too_high = rotctl(rot, "P", "10", "95")  # refused by the client itself: max_el=90 from \dump_state
+    too_high = rotctl("P", "10", "95")  # refused by the client itself: max_el=90 from \dump_state
     assert too_high.returncode != 0
-    reset = rotctl(rot, "R", "1")
+    reset = rotctl("R", "1")
     assert reset.returncode != 0 and "Feature not available" in reset.stdout + reset.stderr
     assert rot.service.ask({"cmd": "lease", "action": "request"}, "socket:1000")["ok"]
-    held = rotctl(rot, "P", "10", "10")
+    held = rotctl("P", "10", "10")
     assert held.returncode != 0 and "rejected" in (held.stdout + held.stderr).lower()
     assert near(rot.servos_deg(), (NORTH, 0.0))  # nothing moved
     # a command that does not steer needs no lease (rotctl prints an empty line after the info)
-    assert rotctl(rot, "_").stdout.startswith("Dummy rotator\n")
+    assert rotctl("_").stdout.startswith("Dummy rotator\n")
 
 
 # --- hamlib's own sessions, over TCP -----------------------------------------------------------------------
