@@ -60,7 +60,7 @@ BURST = 50.0
 MAX_PEERS = 256
 MAX_HOSTS = 64
 #: How often a pending completion looks at the pose (s).
-ARRIVAL_POLL_S = 0.005
+ARRIVAL_POLL_S = 0.01
 
 
 class ViscaServerError(DeviceError):
