@@ -111,37 +111,48 @@ class RateKeeper:
 
     def _run(self) -> None:
         while True:
-            with self._cond:
-                if self._closing:
+            try:
+                if not self._refresh_one():
                     return
-                if self._move is None:
-                    self._cond.wait()
-                    continue
-                period = max(self.service.view.params.rate_timeout_s / 3.0, 0.01)
-                move = self._move
-                self._cond.wait(period)
-                if self._closing or self._move is not move:
-                    continue  # stopped or replaced meanwhile: the new move starts its own period
-                pose = self.service.view.pose()
-                lim = pose.limits
-                if at_limits(move.rates, pose.target, lim.lo, lim.hi):
-                    log.debug("%s: %s's move reached the joint limits", self.name, move.client)
+            except Exception:  # a bug must not go unseen; the move ends (its deadman stops the rig)
+                log.exception("%s: the move could not be refreshed", self.name)
+                with self._cond:
                     self._move = None
-                    continue
-                # submitted under the lock: a stop() returns only after this is in the inbox, so the
-                # stop's own command is applied after it
-                ticket = self.service.submit(move.message, move.client)
-                self.refreshes += 1
-            reply = ticket.wait(max(period * 3.0, 1.0))
-            if reply is None and ticket.cancel("the daemon did not answer in time; nothing was done"):
-                reply = ticket.reply
-            elif reply is None:
-                reply = ticket.wait(1.0)  # claimed by the loop just now: its answer follows
-            if reply is not None and reply.get("ok") is True:
-                continue
-            with self._cond:
-                if self._move is move:
-                    self._move = None
-                    self.refused += 1
-            why = "no answer" if reply is None else reply.get("error", "refused")
-            log.info("%s: %s's move ended: %s", self.name, move.client, why)
+
+    def _refresh_one(self) -> bool:
+        """Wait for the next refresh of the move that is on and send it; ``False`` once closed."""
+        with self._cond:
+            if self._closing:
+                return False
+            if self._move is None:
+                self._cond.wait()
+                return True
+            period = max(self.service.view.params.rate_timeout_s / 3.0, 0.01)
+            move = self._move
+            self._cond.wait(period)
+            if self._closing or self._move is not move:
+                return True  # stopped or replaced meanwhile: the new move starts its own period
+            pose = self.service.view.pose()
+            lim = pose.limits
+            if at_limits(move.rates, pose.target, lim.lo, lim.hi):
+                log.debug("%s: %s's move reached the joint limits", self.name, move.client)
+                self._move = None
+                return True
+            # submitted under the lock: a stop() returns only after this is in the inbox, so the
+            # stop's own command is applied after it
+            ticket = self.service.submit(move.message, move.client)
+            self.refreshes += 1
+        reply = ticket.wait(max(period * 3.0, 1.0))
+        if reply is None and ticket.cancel("the daemon did not answer in time; nothing was done"):
+            reply = ticket.reply
+        elif reply is None:
+            reply = ticket.wait(1.0)  # claimed by the loop just now: its answer follows
+        if reply is not None and reply.get("ok") is True:
+            return True
+        with self._cond:
+            if self._move is move:
+                self._move = None
+                self.refused += 1
+        why = "no answer" if reply is None else reply.get("error", "refused")
+        log.info("%s: %s's move ended: %s", self.name, move.client, why)
+        return True

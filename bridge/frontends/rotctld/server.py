@@ -50,6 +50,8 @@ __all__ = [
 
 #: Connections open at once (gpredict keeps one; rotctl opens one per invocation).
 MAX_CONNECTIONS = 16
+#: How often refused connections are reported in the log at most (s).
+REPORT_EVERY_S = 10.0
 #: Commands a second each connection may send (gpredict polls ``p`` a few times a second), and the burst.
 COMMANDS_PER_S = 100.0
 BURST = 200.0
@@ -97,6 +99,7 @@ class RotctldServer:
         self._closing = threading.Event()
         self._lock = threading.Lock()
         self._conns: set[socket.socket] = set()
+        self._reported_at = -math.inf
         self.refused = 0
         self.commands = 0
 
@@ -158,13 +161,13 @@ class RotctldServer:
             try:
                 conn, peer = sock.accept()
             except OSError:
-                if self._closing.is_set():
+                if self._closing.wait(0.05):  # out of file descriptors, say: not a busy loop
                     return
                 continue
             host = str(peer[0])
             if not self.allow.permits(host):
                 self.refused += 1
-                log.info("rotctld: %s is not in rotator.allow: closed unread", host)
+                self._report(f"{host} is not in rotator.allow: closed unread")
                 conn.close()
                 continue
             with self._lock:
@@ -173,12 +176,19 @@ class RotctldServer:
                     self._conns.add(conn)
             if full:
                 self.refused += 1
-                log.info("rotctld: %d connections are open: %s closed", self.max_connections, host)
+                self._report(f"{self.max_connections} connections are open: {host} closed")
                 conn.close()
                 continue
             threading.Thread(
                 target=self._serve, args=(conn, host), name="rotctld-client", daemon=True
             ).start()
+
+    def _report(self, what: str) -> None:
+        """Log a refused connection, at most every :data:`REPORT_EVERY_S` (a flood must not flood the log)."""
+        now = self.service.clock.monotonic()
+        if now - self._reported_at >= REPORT_EVERY_S:
+            self._reported_at = now
+            log.warning("rotctld: %s (%d refused so far)", what, self.refused)
 
     def _serve(self, conn: socket.socket, host: str) -> None:
         client = f"rotctld:{host}"
@@ -208,6 +218,8 @@ class RotctldServer:
                         return
         except OSError:
             return
+        except Exception:  # a bug must not go unseen: this connection ends, the server goes on
+            log.exception("rotctld: the connection of %s failed", host)
         finally:
             with self._lock:
                 self._conns.discard(conn)

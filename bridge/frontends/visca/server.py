@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import math
 import socket
 import threading
 from collections import OrderedDict
@@ -59,6 +60,8 @@ BURST = 50.0
 #: Peers (address, port) whose retransmission state is kept; hosts whose token bucket is kept.
 MAX_PEERS = 256
 MAX_HOSTS = 64
+#: How often the dropped datagrams are reported in the log at most (s).
+REPORT_EVERY_S = 10.0
 #: How often a pending completion looks at the pose (s).
 ARRIVAL_POLL_S = 0.01
 
@@ -117,6 +120,7 @@ class ViscaServer:
         self._buckets: OrderedDict[str, TokenBucket] = OrderedDict()
         self._cond = threading.Condition()
         self._pending: _Pending | None = None
+        self._reported_at = -math.inf
         self.received = 0
         self.refused = 0
         self.dropped = 0
@@ -178,15 +182,18 @@ class ViscaServer:
             except TimeoutError:
                 continue
             except OSError:
-                if self._closing.is_set():
+                if self._closing.wait(0.01):
                     return
                 continue  # an ICMP error of an earlier reply (the peer went away), on some systems
             host = str(source[0])
+            now = self.service.clock.monotonic()
             if not self.allow.permits(host):
                 self.refused += 1
+                self._report(now, host)
                 continue
-            if not self._bucket(host).allow(self.service.clock.monotonic()):
+            if not self._bucket(host).allow(now):
                 self.dropped += 1
+                self._report(now, host)
                 continue
             self.received += 1
             address = (host, int(source[1]))
@@ -194,6 +201,22 @@ class ViscaServer:
                 self._handle(sock, data, source, address)
             except OSError as exc:  # a reply that could not be sent
                 log.debug("VISCA: reply to %s:%d not sent: %s", *address, exc)
+            except Exception:  # a bug must not end the server: the datagram is lost, the next one read
+                log.exception("VISCA: a datagram from %s:%d could not be handled", *address)
+
+    def _report(self, now: float, host: str) -> None:
+        """Say what was dropped, at most every :data:`REPORT_EVERY_S` (a flood must not flood the log)."""
+        if now - self._reported_at < REPORT_EVERY_S:
+            return
+        self._reported_at = now
+        log.warning(
+            "VISCA: %d datagrams from outside visca.allow and %d beyond %g a second dropped so far "
+            "(the last from %s)",
+            self.refused,
+            self.dropped,
+            PACKETS_PER_S,
+            host,
+        )
 
     def _bucket(self, host: str) -> TokenBucket:
         bucket = self._buckets.get(host)
@@ -272,34 +295,43 @@ class ViscaServer:
     # -- completions on arrival -----------------------------------------------------------------------------
     def _complete(self) -> None:
         while not self._closing.is_set():
-            with self._cond:
-                if self._pending is None:
-                    self._cond.wait(0.5)
-                    continue
-                self._cond.wait(ARRIVAL_POLL_S)
-                pending = self._pending
-                if pending is None:
-                    continue
-                pose = self.service.view.pose()
-                now = self.service.clock.monotonic()
-                if any(abs(a - b) > 1e-9 for a, b in zip(pose.target, pending.target, strict=True)):
-                    self._pending = None  # someone else moved the target: this move will not arrive
-                    continue
-                done = arrived(pose.target, pose.goal, pose.velocity, pose.present, self.tolerance)
-                settled = all(abs(g - t) <= 1e-9 for g, t in zip(pose.goal, pose.target, strict=True))
-                if not done and settled:
-                    if pending.settled_at is None:
-                        pending.settled_at = now
-                    elif now - pending.settled_at > self.arrival_timeout:
-                        log.warning(
-                            "VISCA: the servos did not report arrival within %g s; completion sent",
-                            self.arrival_timeout,
-                        )
-                        done = True
-                if not done:
-                    continue
-                self._pending = None
-            self._send_completion(pending)
+            try:
+                self._complete_one()
+            except Exception:  # a bug must not end the completions for the rest of the run
+                log.exception("VISCA: a completion could not be sent")
+                self._clear(None)
+                self._closing.wait(0.1)
+
+    def _complete_one(self) -> None:
+        """Wait a little for a pending completion's arrival; send it once the rig is there."""
+        with self._cond:
+            if self._pending is None:
+                self._cond.wait(0.5)
+                return
+            self._cond.wait(ARRIVAL_POLL_S)
+            pending = self._pending
+            if pending is None:
+                return
+            pose = self.service.view.pose()
+            now = self.service.clock.monotonic()
+            if any(abs(a - b) > 1e-9 for a, b in zip(pose.target, pending.target, strict=True)):
+                self._pending = None  # someone else moved the target: this move will not arrive
+                return
+            done = arrived(pose.target, pose.goal, pose.velocity, pose.present, self.tolerance)
+            settled = all(abs(g - t) <= 1e-9 for g, t in zip(pose.goal, pose.target, strict=True))
+            if not done and settled:
+                if pending.settled_at is None:
+                    pending.settled_at = now
+                elif now - pending.settled_at > self.arrival_timeout:
+                    log.warning(
+                        "VISCA: the servos did not report arrival within %g s; completion sent",
+                        self.arrival_timeout,
+                    )
+                    done = True
+            if not done:
+                return
+            self._pending = None
+        self._send_completion(pending)
 
     def _send_completion(self, pending: _Pending) -> None:
         sock = self._sock
