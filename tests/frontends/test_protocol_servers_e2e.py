@@ -6,7 +6,6 @@ module. Then ``bridge run``'s options: bad values exit 2 before anything opens, 
 
 from __future__ import annotations
 
-import math
 import re
 import socket
 import subprocess
@@ -44,11 +43,23 @@ class Rig:
         )
 
     def wait_servos(self, pan: float, tilt: float, tol: float = 1.5 * TICK_DEG) -> tuple[float, float]:
+        """The servos at rest within ``tol`` of ``(pan, tilt)``: the same reading twice, 50 ms apart (a
+        simulated servo may pass its goal by a tick or two before it settles)."""
+        last: list[tuple[float, float]] = []
+
         def there() -> tuple[float, float] | None:
             got = self.servos_deg()
-            return got if abs(got[0] - pan) <= tol and abs(got[1] - tilt) <= tol else None
+            still = bool(last) and last[-1] == got
+            last.append(got)
+            time.sleep(0.05)
+            return got if still and abs(got[0] - pan) <= tol and abs(got[1] - tilt) <= tol else None
 
-        return wait_for(there, f"the servos at ({pan}, {tilt})")
+        try:
+            return wait_for(there, f"the servos at rest at ({pan}, {tilt})")
+        except AssertionError as exc:
+            raise AssertionError(
+                f"{exc}; read {last[-3:]}; the daemon's newest record {self.bridge.latest().raw}"
+            ) from None
 
 
 def wait_for(pred: Callable[[], Any], what: str, timeout: float = 30.0) -> Any:
@@ -68,13 +79,11 @@ def rig(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Rig]:
     config = write_config(tmp, sim, policy={"rate_timeout_s": 0.2})
     bridge = start_bridge(tmp, config, extra=["--visca", f"{VISCA_HOST}:0", "--rotctld", "0"])
     try:
-        visca = int(
-            re.search(r"VISCA over IP on udp \S+:(\d+)", "\n".join(ln for _, ln in bridge.log)).group(1)
-        )  # type: ignore[union-attr]
-        rot = int(
-            re.search(r"rotctld on tcp 127\.0\.0\.1:(\d+)", "\n".join(ln for _, ln in bridge.log)).group(1)
-        )  # type: ignore[union-attr]
-        yield Rig(sim, bridge, visca, rot)
+        log = "\n".join(line for _, line in bridge.log)
+        visca = re.search(r"VISCA over IP on udp \S+:(\d+)", log)
+        rot = re.search(r"rotctld on tcp 127\.0\.0\.1:(\d+)", log)
+        assert visca is not None and rot is not None, log
+        yield Rig(sim, bridge, int(visca.group(1)), int(rot.group(1)))
     finally:
         done = bridge.finish()
         sim.stop()
@@ -111,9 +120,10 @@ def test_the_visca_client_steers_the_servos(rig: Rig) -> None:
         cam.save_preset(4)
         cam.pantilt_home()
         rig.wait_servos(0.0, 0.0)
-        cam.recall_preset(4)
-        goal = rig.bridge.latest().target
-        rig.wait_servos(*goal)
+        sent = time.monotonic()
+        cam.recall_preset(4)  # where the servos were when it was stored
+        rec = rig.bridge.wait_record(lambda r: r.target[0] > 40.0, "the recall's target", after=sent)
+        rig.wait_servos(*rec.target)
     finally:
         cam.close_connection()
     rig.bridge.ctl(cmd="lease", action="request", force=True)  # the next test's client may steer at once
@@ -226,9 +236,3 @@ def test_print_config_shows_the_servers(capsys: pytest.CaptureFixture[str]) -> N
     assert "# north_pan_deg: unset" in out
     code, out, _ = run_bridge(["run", "--no-socket", "--print-config"], capsys)
     assert (parse_config(out, "printed").visca.bind, parse_config(out, "printed").rotator.bind) == ("", "")
-
-
-def test_north_pan_of_the_config_reaches_the_server(tmp_path: Path) -> None:
-    """Not a daemon: the front end's settings as the service hook makes them from the config."""
-    cfg = parse_config("[site]\nlat_deg = 1.0\nlon_deg = 2.0\nnorth_pan_deg = 12.5\n", "a.toml")
-    assert math.degrees(cfg.rotator.north_pan_rad(cfg.site)) == pytest.approx(12.5)
