@@ -153,7 +153,6 @@ class ViscaServer:
             raise ViscaServerError(
                 f"VISCA over IP: cannot listen on udp {where}: {exc.strerror or exc}"
             ) from None
-        sock.settimeout(0.25)  # close() is seen within this
         self._sock = sock
         for target, name in ((self._receive, "visca"), (self._complete, "visca-completion")):
             th = threading.Thread(target=target, name=name, daemon=True)
@@ -165,6 +164,10 @@ class ViscaServer:
         self._closing.set()
         with self._cond:
             self._cond.notify_all()
+        if self._sock is not None:
+            # wakes the blocked recvfrom (Linux does so for a UDP socket, answering ENOTCONN here)
+            with contextlib.suppress(OSError):
+                self._sock.shutdown(socket.SHUT_RDWR)
         self.keeper.close()
         for th in self._threads:
             th.join(timeout=2.0)
@@ -179,12 +182,12 @@ class ViscaServer:
         while not self._closing.is_set():
             try:
                 data, source = sock.recvfrom(2048)
-            except TimeoutError:
-                continue
             except OSError:
                 if self._closing.wait(0.01):
                     return
                 continue  # an ICMP error of an earlier reply (the peer went away), on some systems
+            if source is None or self._closing.is_set():  # woken by close()
+                return
             host = str(source[0])
             now = self.service.clock.monotonic()
             if not self.allow.permits(host):
