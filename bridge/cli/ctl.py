@@ -41,7 +41,11 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
     g.add_argument("--roll", type=float, metavar="DEG")
     g.add_argument("--q", type=float, nargs=4, metavar=("W", "X", "Y", "Z"))
     add_parser(cmds, "home", help="glide to the home pose")
-    for name, what in (("preset", "glide to preset NAME"), ("store", "store the orientation as preset NAME")):
+    for name, what in (
+        ("preset", "glide to preset NAME"),
+        ("store", "store the orientation as preset NAME"),
+        ("forget", "forget preset NAME"),
+    ):
         c = add_parser(cmds, name, help=what)
         c.add_argument("name", metavar="NAME")
     h = add_parser(cmds, "hold", help="hold on/off (toggle without an argument): ignore the ball")
@@ -96,7 +100,7 @@ def _message(args: argparse.Namespace) -> dict[str, Any]:
         if len(msg) == 1:
             raise InputError("goto: give --pan and/or --tilt (degrees), or --q W X Y Z")
         return msg
-    if c in ("preset", "store"):
+    if c in ("preset", "store", "forget"):
         return {"cmd": c, "name": args.name}
     if c == "hold":
         return {"cmd": "hold"} if args.on is None else {"cmd": "hold", "on": args.on == "on"}

@@ -161,6 +161,10 @@ def test_bridge_ctl_commands(live: SocketLive, capsys: pytest.CaptureFixture[str
     state = json.loads(capsys.readouterr().out)
     assert state["ok"] and "front" in state["state"]["presets"]
     assert state["state"]["limits"] == {"pan_deg": [-170.0, 170.0], "tilt_deg": [-60.0, 85.0]}
+    assert bridge_main(["ctl", "--socket", sock, "forget", "front"]) == 0
+    assert json.loads(capsys.readouterr().out) == {"ok": True}
+    assert bridge_main(["ctl", "--socket", sock, "state"]) == 0
+    assert "front" not in json.loads(capsys.readouterr().out)["state"]["presets"]
 
 
 def test_an_unknown_preset_is_refused_and_moves_nothing(
