@@ -52,7 +52,11 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
     ra.add_argument("--timeout", type=float, metavar="S", help="the deadman (default policy.rate_timeout_s)")
     add_parser(cmds, "stop", help="stop where it is (a rate, a glide, a replay)")
     add_parser(cmds, "home", help="glide to the home pose")
-    for name, what in (("preset", "glide to preset NAME"), ("store", "store the orientation as preset NAME")):
+    for name, what in (
+        ("preset", "glide to preset NAME"),
+        ("store", "store the orientation as preset NAME"),
+        ("forget", "forget preset NAME"),
+    ):
         c = add_parser(cmds, name, help=what)
         c.add_argument("name", metavar="NAME")
     h = add_parser(cmds, "hold", help="hold on/off (toggle without an argument): ignore the ball")
@@ -155,7 +159,7 @@ def _message(args: argparse.Namespace) -> dict[str, Any]:
         if args.speed is not None:
             msg["speed_deg_s"] = args.speed
         return msg
-    if c in ("preset", "store"):
+    if c in ("preset", "store", "forget"):
         return {"cmd": c, "name": args.name}
     if c == "hold":
         return {"cmd": "hold"} if args.on is None else {"cmd": "hold", "on": args.on == "on"}
