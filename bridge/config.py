@@ -31,10 +31,13 @@ from bridge.errors import InputError
 
 __all__ = [
     "ACTIONS",
+    "HAT_BUTTON_BASE",
+    "HAT_DIRECTIONS",
     "MODELS",
     "AllowList",
     "BusConfig",
     "Config",
+    "DeviceMatch",
     "InputConfig",
     "JointConfig",
     "MappingConfig",
@@ -42,6 +45,7 @@ __all__ = [
     "MotionConfig",
     "PolicyConfig",
     "PresetConfig",
+    "ProfileConfig",
     "RemoteConfig",
     "RotatorConfig",
     "SiteConfig",
@@ -56,6 +60,7 @@ __all__ = [
     "parse_allow",
     "parse_bind",
     "parse_config",
+    "parse_device_match",
 ]
 
 #: The largest config file read (a config is a few kB; anything this big is not one).
@@ -123,13 +128,17 @@ def _f(
     lo_open: bool = False,
     check: Callable[[Any], str | None] | None = None,
     required: bool = False,
+    overrides: type | None = None,
 ) -> Any:
     """A config field: ``default``, its one-line ``doc``, ``unit`` and range ``[lo, hi]`` (``lo_open``:
     ``lo`` excluded), and ``check`` returning an error text for a bad value. A ``required`` key must be
-    given whenever its table is (the default then only fills the built-in instance)."""
-    meta = {"doc": doc, "unit": unit, "lo": lo, "hi": hi, "lo_open": lo_open, "check": check}
+    given whenever its table is (the default then only fills the built-in instance). ``overrides``: the
+    value is a table of some keys of that config table (each checked as there), e.g. a profile's mapping."""
+    meta: dict[str, Any] = {"doc": doc, "unit": unit, "lo": lo, "hi": hi, "lo_open": lo_open, "check": check}
     if required:
         meta["required"] = True
+    if overrides is not None:
+        meta["overrides"] = overrides
     if isinstance(default, (list, dict)):
         return field(default_factory=lambda: default.copy(), metadata=meta)
     if dataclasses.is_dataclass(default):
@@ -314,15 +323,6 @@ class MotionConfig:
 
 
 @dataclass(frozen=True)
-class InputConfig:
-    """``[input]``: the trackball."""
-
-    device: str = _f(
-        "usage:mouse", "HID selector: VID:PID[:SERIAL], serial:S, path:/dev/hidrawN, name:N, usage:mouse"
-    )
-
-
-@dataclass(frozen=True)
 class MappingConfig:
     """``[mapping]``: how ball motion becomes a target orientation."""
 
@@ -331,6 +331,11 @@ class MappingConfig:
         4000.0, "counts that move the virtual cursor one ball radius (gain)", unit="counts", lo=1.0, hi=1e7
     )
     projection: Literal["sphere", "bell"] = _f("sphere", "ball projection: sphere (Shoemake) or bell (Bell)")
+    frame: Literal["auto", "level", "eye"] = _f(
+        "auto",
+        "arcball/trackball: level (horizontal turns about world up, the horizon kept) or eye (about the "
+        "camera's own axes); auto: level without a roll joint, eye with one",
+    )
     invert_x: bool = _f(False, "reverse horizontal motion")
     invert_y: bool = _f(False, "reverse vertical motion")
     grab_world: bool = _f(False, "the scene follows the ball (drag right: camera pans left)")
@@ -351,13 +356,153 @@ class MappingConfig:
     fine_factor: float = _f(0.25, "gain factor while a 'fine' button is held", lo=0.001, hi=1000.0)
     coarse_factor: float = _f(3.0, "gain factor while a 'coarse' button is held", lo=0.001, hi=1000.0)
     rate_max_deg_s: float = _f(
-        90.0, "rate mode: angular speed at full stick", unit="deg/s", lo=0.0, hi=100000.0, lo_open=True
+        90.0,
+        "rate mode and axis devices: angular speed at full stick",
+        unit="deg/s",
+        lo=0.0,
+        hi=100000.0,
+        lo_open=True,
     )
     rate_return_s: float = _f(
         0.15, "rate mode: time constant of the stick's spring back to centre", unit="s", lo=0.001, hi=60.0
     )
     rate_deadzone: float = _f(
         0.05, "rate mode: stick offset (ball units) that still means zero speed", lo=0.0, hi=0.9
+    )
+    axis_deadzone: float = _f(
+        0.1,
+        "axis devices (SpaceMouse, joystick, game pad): a deflection up to this gives no rate",
+        lo=0.0,
+        hi=0.95,
+    )
+    axis_expo: float = _f(
+        0.3, "axis devices: expo e of r = (1 - e) d + e d^3 (0 linear, 1 cubic)", lo=0.0, hi=1.0
+    )
+    axis_timeout_s: float = _f(
+        0.2,
+        "axis devices: the deadman; deflected, a device silent this long stops (one reporting only on "
+        "change is held while connected)",
+        unit="s",
+        lo=0.05,
+        hi=10.0,
+    )
+    axis_reports: Literal["auto", "stream", "change"] = _f(
+        "auto",
+        "axis devices: stream (reports while held still: silence is a fault), change (reports only on "
+        "change) or auto (stream for a SpaceMouse or once seen repeating a report)",
+    )
+
+
+#: Hat switch directions, clockwise from up (Linux hid-input numbers them 1 to 8): the keys of ``[hat]``.
+HAT_DIRECTIONS = ("up", "up-right", "right", "down-right", "down", "down-left", "left", "up-left")
+#: In the control step, hat direction ``n`` (1 up ... 8 up-left) is button ``HAT_BUTTON_BASE + n``
+#: (33 to 40): held while the hat points there, so every button action works on it.
+HAT_BUTTON_BASE = 32
+
+_PROFILE_USAGES: dict[str, tuple[int, int]] = {
+    "mouse": (0x01, 0x02),
+    "pointer": (0x01, 0x01),
+    "multi-axis": (0x01, 0x08),
+    "joystick": (0x01, 0x04),
+    "gamepad": (0x01, 0x05),
+}
+
+
+@dataclass(frozen=True)
+class DeviceMatch:
+    """Which devices a profile applies to: a USB vendor and product ID, or a top-level collection's usage
+    page and usage (:func:`parse_device_match`). ``None`` fields match anything."""
+
+    vendor_id: int | None = None
+    product_id: int | None = None
+    usage_page: int | None = None
+    usage: int | None = None
+
+    def matches(self, vendor_id: int, product_id: int, usage_page: int, usage: int) -> bool:
+        return (
+            self.vendor_id in (None, vendor_id)
+            and self.product_id in (None, product_id)
+            and self.usage_page in (None, usage_page)
+            and self.usage in (None, usage)
+        )
+
+
+def _number(text: str, what: str, bits: int) -> int:
+    try:
+        value = int(text, 0)
+    except ValueError:
+        raise ValueError(f"{what} {text!r} is not a number (0x hex or decimal)") from None
+    if not 0 <= value < 1 << bits:
+        raise ValueError(f"{what} {text!r} is outside 0 to 0x{(1 << bits) - 1:x}")
+    return value
+
+
+def parse_device_match(text: str) -> DeviceMatch:
+    """``"046d:c626"`` (vendor:product, hex as ``lsusb`` prints them), ``"usage:multi-axis"`` (mouse,
+    pointer, multi-axis, joystick, gamepad) or ``"usage:0x01:0x08"`` (page:usage); ``ValueError`` names the
+    problem."""
+    if text.startswith("usage:"):
+        rest = text[len("usage:") :]
+        if rest in _PROFILE_USAGES:
+            page, usage = _PROFILE_USAGES[rest]
+            return DeviceMatch(usage_page=page, usage=usage)
+        page_text, sep, usage_text = rest.partition(":")
+        if not sep:
+            names = ", ".join(_PROFILE_USAGES)
+            raise ValueError(f"{text!r}: usage must be {names} or PAGE:USAGE (e.g. 0x01:0x08)")
+        return DeviceMatch(
+            usage_page=_number(page_text, "usage page", 16), usage=_number(usage_text, "usage", 16)
+        )
+    vid, sep, pid = text.partition(":")
+    hexdigits = "0123456789abcdefABCDEF"
+    if sep and all(0 < len(x) <= 4 and all(c in hexdigits for c in x) for x in (vid, pid)):
+        return DeviceMatch(vendor_id=int(vid, 16), product_id=int(pid, 16))
+    raise ValueError(
+        f"{text!r} is not VID:PID (4 hex digits each, e.g. 046d:c626) or usage:multi-axis|joystick|gamepad|"
+        "mouse|PAGE:USAGE"
+    )
+
+
+def _check_match(text: str) -> str | None:
+    try:
+        parse_device_match(text)
+    except ValueError as exc:
+        return str(exc)
+    return None
+
+
+@dataclass(frozen=True)
+class ProfileConfig:
+    """``[[input.profiles]]``: settings for the devices one profile matches, over the top-level ones."""
+
+    match: str = _f(
+        "usage:multi-axis",
+        "the devices: VID:PID (hex), or usage:mouse|multi-axis|joystick|gamepad|PAGE:USAGE",
+        check=_check_match,
+        required=True,
+    )
+    mapping: dict[str, Any] = _f(
+        {}, "[mapping] keys these devices use instead (any key of [mapping])", overrides=MappingConfig
+    )
+    buttons: dict[str, str] = _f({}, "[buttons] entries these devices use instead (the others stay)")
+    hat: dict[str, str] = _f({}, "[hat] entries these devices use instead (the others stay)")
+
+    @property
+    def device_match(self) -> DeviceMatch:
+        return parse_device_match(self.match)
+
+
+@dataclass(frozen=True)
+class InputConfig:
+    """``[input]``: the trackball (or SpaceMouse, joystick, game pad) and the per-device profiles."""
+
+    device: str = _f(
+        "usage:mouse",
+        "HID selector: VID:PID[:SERIAL], serial:S, path:/dev/hidrawN, name:N, usage:mouse|multi-axis|"
+        "joystick|gamepad",
+    )
+    profiles: list[ProfileConfig] = _f(
+        [], "per-device settings, [[input.profiles]] tables: each overrides keys for the devices it matches"
     )
 
 
@@ -746,6 +891,10 @@ class Config:
         {"up": "none", "down": "none", "left": "none", "right": "none"},
         "wheel direction (up, down, left, right) -> action",
     )
+    hat: dict[str, str] = _f(
+        {d: {"up": "recall:a", "down": "home"}.get(d, "none") for d in HAT_DIRECTIONS},
+        "hat direction (up, up-right, right, ... up-left) of a joystick or game pad -> action",
+    )
     presets: dict[str, PresetConfig] = _f({}, "named poses (home is [motion] home_*)")
     policy: PolicyConfig = _f(PolicyConfig(), "fault and shutdown policies")
     socket: SocketConfig = _f(SocketConfig(), "control and telemetry socket")
@@ -764,6 +913,22 @@ class Config:
     @property
     def has_roll(self) -> bool:
         return self.joint("roll") is not None
+
+    def for_device(self, vendor_id: int, product_id: int, usage_page: int, usage: int) -> Config:
+        """The config a device uses: every ``[[input.profiles]]`` table that matches it applies, in the
+        file's order (a later one wins a key both name): its ``mapping`` keys replace those of
+        ``[mapping]``, its ``buttons`` and ``hat`` entries those of ``[buttons]`` and ``[hat]``."""
+        cfg = self
+        for profile in self.input.profiles:
+            if not profile.device_match.matches(vendor_id, product_id, usage_page, usage):
+                continue
+            cfg = dataclasses.replace(
+                cfg,
+                mapping=dataclasses.replace(cfg.mapping, **profile.mapping),
+                buttons={**cfg.buttons, **profile.buttons},
+                hat={**cfg.hat, **profile.hat},
+            )
+        return cfg
 
     def with_overrides(self, *, port: str | None = None, baud: int | None = None) -> Config:
         """The config with the CLI's ``--port``/``--baud`` applied (checked like the file's values)."""
@@ -900,6 +1065,8 @@ def _build(cls: type[T], raw: Any, source: str, path: str) -> T:
 
 def _value(tp: Any, value: Any, source: str, path: str, f: dataclasses.Field[Any] | None) -> Any:
     where = _where(source, path)
+    if f is not None and f.metadata.get("overrides") is not None:
+        return _overrides(f.metadata["overrides"], value, source, path)
     origin = get_origin(tp)
     if origin is types.UnionType or origin is typing.Union:
         present = [a for a in get_args(tp) if a is not type(None)]
@@ -951,6 +1118,21 @@ def _value(tp: Any, value: Any, source: str, path: str, f: dataclasses.Field[Any
     if f is not None:
         _check_meta(value, f.metadata, where)
     return value
+
+
+def _overrides(cls: type, raw: Any, source: str, path: str) -> dict[str, Any]:
+    """Some keys of the config table ``cls`` (a profile's mapping), each checked as in that table."""
+    if not isinstance(raw, dict):
+        raise InputError(f"{_where(source, path)}: expected a table, got {_describe(raw)}")
+    hints = typing.get_type_hints(cls)
+    schema: Any = cls
+    fields = {f.name: f for f in dataclasses.fields(schema) if not f.metadata.get("internal")}
+    out: dict[str, Any] = {}
+    for key, value in raw.items():
+        if key not in fields:
+            raise InputError(f"{_where(source, f'{path}.{key}')}: unknown key{_suggest(key, list(fields))}")
+        out[key] = _value(hints[key], value, source, f"{path}.{key}", fields[key])
+    return out
 
 
 def _check_meta(value: Any, meta: Mapping[str, Any], where: str) -> None:
@@ -1016,13 +1198,7 @@ def _check_whole(cfg: Config, source: str) -> None:
                 )
     if cfg.joint("pan") is None or cfg.joint("tilt") is None:
         raise InputError(f"{source}: joints: a pan joint and a tilt joint are needed")
-    for key, action in cfg.buttons.items():
-        if not (key.isdigit() and 1 <= int(key) <= 32):
-            raise InputError(f"{source}: buttons.{key}: button numbers are 1 to 32")
-        try:
-            parse_action(action)
-        except ValueError as exc:
-            raise InputError(f"{source}: buttons.{key}: {exc}") from None
+    _check_buttons(cfg.buttons, f"{source}: buttons")
     for key, action in cfg.wheel.items():
         if key not in _WHEEL_KEYS:
             raise InputError(f"{source}: wheel.{key}: unknown key{_suggest(key, _WHEEL_KEYS)}")
@@ -1030,6 +1206,10 @@ def _check_whole(cfg: Config, source: str) -> None:
             parse_action(action)
         except ValueError as exc:
             raise InputError(f"{source}: wheel.{key}: {exc}") from None
+    _check_hat(cfg.hat, f"{source}: hat")
+    for i, profile in enumerate(cfg.input.profiles):
+        _check_buttons(profile.buttons, f"{source}: input.profiles[{i}].buttons")
+        _check_hat(profile.hat, f"{source}: input.profiles[{i}].hat")
     for name in cfg.presets:
         if not name or not all(c.isalnum() or c in "-_" for c in name):
             raise InputError(f"{source}: presets.{name}: preset names are letters, digits, - and _")
@@ -1044,6 +1224,27 @@ def _check_whole(cfg: Config, source: str) -> None:
         except ValueError as exc:
             text = str(exc)
             raise InputError(f"{source}: {table}.allow{'' if text.startswith('[') else ': '}{text}") from None
+
+
+def _check_buttons(buttons: Mapping[str, str], where: str) -> None:
+    for key, action in buttons.items():
+        if not (key.isdigit() and 1 <= int(key) <= 32):
+            raise InputError(f"{where}.{key}: button numbers are 1 to 32")
+        try:
+            parse_action(action)
+        except ValueError as exc:
+            raise InputError(f"{where}.{key}: {exc}") from None
+
+
+def _check_hat(hat: Mapping[str, str], where: str) -> None:
+    for key, action in hat.items():
+        if key not in HAT_DIRECTIONS:
+            hint = _suggest(key, HAT_DIRECTIONS)
+            raise InputError(f"{where}.{key}: unknown direction{hint} (one of {', '.join(HAT_DIRECTIONS)})")
+        try:
+            parse_action(action)
+        except ValueError as exc:
+            raise InputError(f"{where}.{key}: {exc}") from None
 
 
 def _check_poses(cfg: Config, source: str) -> None:
@@ -1082,12 +1283,20 @@ def dump_config(cfg: Config) -> str:
     def emit_table(header: str, obj: Any) -> None:
         lines.append("")
         lines.append(header)
+        nested: list[tuple[str, list[Any]]] = []
+        hints = typing.get_type_hints(type(obj))
         for f in dataclasses.fields(obj):
             if f.metadata.get("internal"):
                 continue
             value = getattr(obj, f.name)
+            if _is_table_array(hints[f.name]):
+                nested.append((f.name, value))  # an array of tables: written after this table's keys
+                continue
             text = f"{value:#o}" if f.name == "mode" and isinstance(value, int) else _toml_value(value)
             lines.append(f"{f.name} = {text}")
+        for name, tables in nested:
+            for t in tables:
+                emit_table(f"[[{header.strip('[]')}.{name}]]", t)
 
     for f in dataclasses.fields(cfg):
         if f.metadata.get("internal"):
@@ -1111,6 +1320,12 @@ def dump_config(cfg: Config) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _is_table_array(tp: Any) -> bool:
+    """``list[SomeConfigTable]`` (``[[input.profiles]]``)."""
+    args = get_args(tp)
+    return get_origin(tp) is list and len(args) == 1 and dataclasses.is_dataclass(args[0])
+
+
 #: What a TOML basic string must escape: the quote, the backslash, and control characters but tab.
 _TOML_ESCAPES = {'"': '\\"', "\\": "\\\\"} | {
     chr(c): f"\\u{c:04x}" for c in (*range(0x20), 0x7F) if c != 0x09
@@ -1131,6 +1346,8 @@ def _toml_value(v: Any) -> str:
         return '"' + "".join(_TOML_ESCAPES.get(c, c) for c in v) + '"'
     if isinstance(v, list):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{_toml_key(k)} = {_toml_value(x)}" for k, x in v.items()) + "}"
     raise TypeError(f"cannot write {v!r} as TOML")
 
 
@@ -1182,6 +1399,14 @@ def reference_markdown() -> str:
                 "[presets.NAME]",
                 PresetConfig(),
                 "Named poses for `recall:NAME` and `bridge ctl preset NAME`.",
+            )
+        if f.name == "input":
+            table(
+                "[[input.profiles]]",
+                ProfileConfig(),
+                "Optional, any number: settings for some devices over the top-level ones. Every profile "
+                "that matches the device opened applies, in the file's order (a later one wins a key both "
+                "name); see [Per-device profiles](#per-device-profiles).",
             )
         elif f.name == "site":
             table(

@@ -13,9 +13,11 @@ from bridge.rotation.quaternion import Quat
 
 __all__ = [
     "ClearHold",
+    "Deflection",
     "Event",
     "Goto",
     "Home",
+    "InputDevice",
     "InputLost",
     "InputResumed",
     "Motion",
@@ -61,6 +63,40 @@ class InputLost:
 @dataclass(frozen=True, slots=True)
 class InputResumed:
     """The trackball is back."""
+
+
+@dataclass(frozen=True, slots=True)
+class InputDevice:
+    """The local input device that was opened (at start, and again on each resume): what the
+    ``[[input.profiles]]`` are matched against (``Params.for_device``). USB vendor and product IDs, and the
+    usage page and usage of the top-level collection it is read by."""
+
+    vendor_id: int
+    product_id: int
+    usage_page: int
+    usage: int
+
+
+@dataclass(frozen=True, slots=True)
+class Deflection:
+    """An axis device's (SpaceMouse, joystick, game pad) deflections after a batch of its reports.
+
+    ``stick``: one signed deflection per joint, ``(pan, tilt, roll)`` in [-1, 1], + = the rate's + (pan
+    left, tilt up, roll right: :func:`bridge.hid.axes.stick_of` made them from the device's axes); the
+    step shapes them into rates (``mapping.axis_deadzone``, ``axis_expo``, ``rate_max_deg_s``, the
+    fine/coarse factors, ``invert_x``/``invert_y``) that turn the target, as a rate command does.
+
+    The deadman: the rates hold until ``mapping.axis_timeout_s`` after the device last confirmed them.
+    ``t_report`` is the read time of the last report; ``t`` when this event was made (later than
+    ``t_report`` when the reader re-asserts the state of a device that is silent but still connected).
+    ``streams``: the device is known to keep reporting while held still (a multi-axis controller, or a
+    device seen to repeat an identical report), so its silence is a fault and only ``t_report`` counts;
+    a device that reports only on change is held by ``t`` (``mapping.axis_reports`` can force either)."""
+
+    stick: tuple[float, float, float]
+    t_report: float
+    t: float
+    streams: bool = True
 
 
 @dataclass(frozen=True, slots=True)
@@ -146,6 +182,8 @@ Event = (
     | Pointer
     | InputLost
     | InputResumed
+    | InputDevice
+    | Deflection
     | Present
     | Goto
     | Rate

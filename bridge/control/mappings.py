@@ -12,6 +12,13 @@ with it (``docs/control.md``):
   changes where the target points, the drag re-anchors at the limit, so motion reverses at once.
 - ``trackball`` (Gortler/Bell): each step rotates by the rolling-ball rotation between successive
   projected cursor points, composed onto the target (path dependent, like the physical ball).
+- The arcball's and the trackball's **frame** (``mapping.frame``, :func:`turn`): ``eye``, the ball's
+  rotation applied in the camera's own frame (``q0 * d``: the lecture's arcball; from a tilted view a
+  horizontal drag follows a great circle and lowers the tilt); or ``level``, its horizontal part (about
+  the eye's up axis) turned about WORLD up and its vertical part (about the eye's right axis) about the
+  camera's right axis, ``Rz(yaw) * q0 * Ry(pitch)``, its part about the optical axis dropped: the horizon is
+  kept, as on a fluid head (OrbitControls, Blender's turntable). Default: level on a pan-tilt head, eye
+  on a three-axis one.
 - ``rate``: the cursor is a spring-loaded stick (it springs back to the centre with time constant
   ``rate_return_s``); its offset sets the pan and tilt rates, up to ``rate_max`` at full deflection.
 - ``euler``: the lecture's simple interface: a held ``euler:x|y|z`` button picks a world axis and motion
@@ -45,10 +52,12 @@ __all__ = [
     "arcball_drag",
     "arcball_move",
     "euler_move",
+    "level_parts",
     "projector",
     "rate_stick",
     "rate_tick",
     "trackball_move",
+    "turn",
 ]
 
 ARC_GAIN = 2.0
@@ -86,6 +95,7 @@ class MappingContext:
     idle_end_s: float = 0.3
     idle_drag: bool = True  # mapping.drag == "idle": a drag ends after idle_end_s without motion
     euler_axis: str = ""  # the world axis a held euler:AXIS button picks ("": pan/tilt)
+    frame: str = "eye"  # arcball/trackball: "eye" (q0 * d) or "level" (the horizon kept: :func:`turn`)
 
 
 class Mapping(Protocol):
@@ -145,6 +155,31 @@ def _pieces(dx: float, dy: float, radius: float) -> tuple[int, float, float]:
     return n, dx / n, dy / n
 
 
+def level_parts(d: Quat) -> tuple[float, float]:
+    """A camera-frame rotation ``d`` as ``(yaw, pitch)``: the components of its rotation vector about the
+    camera's up axis (z) and left axis (y), in rad; the part about the optical axis (x) is left out."""
+    w, x, y, z = d
+    if w < 0.0:
+        w, x, y, z = -w, -x, -y, -z
+    s = math.sqrt(x * x + y * y + z * z)
+    if s == 0.0:
+        return 0.0, 0.0
+    k = 2.0 * math.atan2(s, w) / s
+    return k * z, k * y
+
+
+def turn(q0: Quat, d: Quat, frame: str) -> Quat:
+    """``q0`` turned by the ball's camera-frame rotation ``d``: ``q0 * d`` in the ``eye`` frame; in the
+    ``level`` frame ``Rz(yaw) * q0 * Ry(pitch)`` with ``(yaw, pitch) = level_parts(d)``: the horizontal part
+    about world up, the vertical part about the camera's own right (-y) axis, no roll."""
+    if frame != "level":
+        return normalize(multiply(q0, d))
+    yaw, pitch = level_parts(d)
+    rz = (math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw))
+    ry = (math.cos(0.5 * pitch), 0.0, math.sin(0.5 * pitch), 0.0)
+    return normalize(multiply(multiply(rz, q0), ry))
+
+
 def arcball_drag(
     anchor: tuple[float, float],
     anchor_q: Quat,
@@ -153,12 +188,14 @@ def arcball_drag(
     limits: Limits,
     projection: str,
     grab_world: bool,
+    frame: str = "eye",
 ) -> tuple[Joints, bool]:
     """The arcball's target for a drag from ``anchor`` (orientation ``anchor_q`` there) to ``pos``:
-    ``q0 * d(arcball(P(p0), P(p1)))``, projected onto the limits (``True``: the projection moved it)."""
+    ``turn(q0, d(arcball(P(p0), P(p1))), frame)`` (``q0 * d`` in the eye frame), projected onto the limits
+    (``True``: the projection moved it). A function of the drag's ends alone, in either frame."""
     proj = projector(projection)
     d = camera_delta(arcball(proj(*anchor), proj(*pos)), grab_world=grab_world)
-    return project(normalize(multiply(anchor_q, d)), limits, target)
+    return project(turn(anchor_q, d, frame), limits, target)
 
 
 def arcball_move(
@@ -170,6 +207,7 @@ def arcball_move(
     projection: str,
     grab_world: bool,
     anchor_radius: float,
+    frame: str = "eye",
 ) -> tuple[Cursor, Joints]:
     """Move the cursor by ``(dx, dy)`` ball units within a drag (started here if needed)."""
     if not cur.dragging:
@@ -184,7 +222,7 @@ def arcball_move(
             anchor = (0.0, 0.0)
             nx, ny = sx, sy
         pos = (nx, ny)
-        target, clamped = arcball_drag(anchor, q0, pos, target, limits, projection, grab_world)
+        target, clamped = arcball_drag(anchor, q0, pos, target, limits, projection, grab_world, frame)
         if clamped:
             # a limit held the target: re-anchor there so that motion back reverses at once
             q0 = quat_from_joints(target)
@@ -201,6 +239,7 @@ def trackball_move(
     projection: str,
     grab_world: bool,
     anchor_radius: float,
+    frame: str = "eye",
 ) -> tuple[Cursor, Joints]:
     """Roll the ball by ``(dx, dy)``: each piece composes the rotation between successive ball points."""
     n, sx, sy = _pieces(dx, dy, anchor_radius)
@@ -210,7 +249,7 @@ def trackball_move(
         if math.hypot(nx, ny) > anchor_radius:
             pos = (0.0, 0.0)
             nx, ny = sx, sy
-        target = _roll(pos, (nx, ny), target, limits, projection, grab_world)
+        target = _roll(pos, (nx, ny), target, limits, projection, grab_world, frame)
         pos = (nx, ny)
     return Cursor(pos, (0.0, 0.0), cur.anchor_q, True), target
 
@@ -222,11 +261,12 @@ def _roll(
     limits: Limits,
     projection: str,
     grab_world: bool,
+    frame: str = "eye",
 ) -> Joints:
-    """The trackball's rotation from ball point ``p0`` to ``p1`` composed onto ``target``."""
+    """The trackball's rotation from ball point ``p0`` to ``p1`` composed onto ``target`` (:func:`turn`)."""
     proj = projector(projection)
     d = camera_delta(trackball(proj(*p0), proj(*p1)), grab_world=grab_world)
-    joints, _ = project(normalize(multiply(quat_from_joints(target), d)), limits, target)
+    joints, _ = project(turn(quat_from_joints(target), d, frame), limits, target)
     return joints
 
 
@@ -307,7 +347,7 @@ class ArcballMapping(_Ball):
         self, cur: Cursor, target: Joints, ux: float, uy: float, ctx: MappingContext
     ) -> tuple[Cursor, Joints]:
         return arcball_move(
-            cur, target, ux, uy, ctx.limits, ctx.projection, ctx.grab_world, ctx.anchor_radius
+            cur, target, ux, uy, ctx.limits, ctx.projection, ctx.grab_world, ctx.anchor_radius, ctx.frame
         )
 
     def press(self, cur: Cursor, target: Joints, x: float, y: float) -> Cursor:
@@ -317,7 +357,7 @@ class ArcballMapping(_Ball):
         self, cur: Cursor, target: Joints, x: float, y: float, ctx: MappingContext
     ) -> tuple[Cursor, Joints]:
         target, clamped = arcball_drag(
-            cur.anchor, cur.anchor_q, (x, y), target, ctx.limits, ctx.projection, ctx.grab_world
+            cur.anchor, cur.anchor_q, (x, y), target, ctx.limits, ctx.projection, ctx.grab_world, ctx.frame
         )
         anchor, q0 = cur.anchor, cur.anchor_q
         if clamped:
@@ -334,7 +374,7 @@ class TrackballMapping(_Ball):
         self, cur: Cursor, target: Joints, ux: float, uy: float, ctx: MappingContext
     ) -> tuple[Cursor, Joints]:
         return trackball_move(
-            cur, target, ux, uy, ctx.limits, ctx.projection, ctx.grab_world, ctx.anchor_radius
+            cur, target, ux, uy, ctx.limits, ctx.projection, ctx.grab_world, ctx.anchor_radius, ctx.frame
         )
 
     def press(self, cur: Cursor, target: Joints, x: float, y: float) -> Cursor:
@@ -343,7 +383,7 @@ class TrackballMapping(_Ball):
     def drag(
         self, cur: Cursor, target: Joints, x: float, y: float, ctx: MappingContext
     ) -> tuple[Cursor, Joints]:
-        target = _roll(cur.pos, (x, y), target, ctx.limits, ctx.projection, ctx.grab_world)
+        target = _roll(cur.pos, (x, y), target, ctx.limits, ctx.projection, ctx.grab_world, ctx.frame)
         return Cursor((x, y), (0.0, 0.0), cur.anchor_q, True, held=True), target
 
 

@@ -7,7 +7,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
 
-from bridge.config import MAPPING_MODES, Config, parse_action
+from bridge.config import HAT_BUTTON_BASE, HAT_DIRECTIONS, MAPPING_MODES, Config, parse_action
+from bridge.control.axes import AxisShaping
+from bridge.control.events import InputDevice
 from bridge.control.kinematics import Joints, Limits
 from bridge.control.mappings import MappingContext
 from bridge.rotation.gimbal import JointLimits
@@ -19,6 +21,9 @@ Action = tuple[str, str]
 
 @dataclass(frozen=True)
 class MappingParams:
+    """``[mapping]`` in rad and seconds (``rate_max`` is rad/s: full stick, and an axis device's full
+    deflection)."""
+
     mode: str = "arcball"
     counts_per_unit: float = 4000.0
     projection: str = "sphere"
@@ -36,6 +41,15 @@ class MappingParams:
     rate_max: float = math.radians(90.0)
     rate_return_s: float = 0.15
     rate_deadzone: float = 0.05
+    frame: str = "auto"  # arcball/trackball: "level", "eye", or "auto" (level without a roll joint)
+    axis_deadzone: float = 0.1
+    axis_expo: float = 0.3
+    axis_timeout_s: float = 0.2
+    axis_reports: str = "auto"
+
+    @cached_property
+    def axis_shaping(self) -> AxisShaping:
+        return AxisShaping(self.axis_deadzone, self.axis_expo)
 
 
 @dataclass(frozen=True)
@@ -56,6 +70,36 @@ class Params:
     input_lost_timeout_s: float = 1.0
     rate_timeout_s: float = 0.5
     modes: tuple[str, ...] = MAPPING_MODES
+    #: The config, when it has ``[[input.profiles]]``: :meth:`for_device` makes each device's params of it.
+    profiles_config: Config | None = field(default=None, compare=False, repr=False)
+    _per_device: dict[tuple[int, int, int, int], Params] = field(
+        default_factory=dict, init=False, compare=False, repr=False
+    )
+
+    def for_device(self, device: InputDevice | None) -> Params:
+        """The params of the input device ``device`` (``[[input.profiles]]`` applied): these same params
+        when no profile can apply; made once per device and kept."""
+        cfg = self.profiles_config
+        if cfg is None or device is None:
+            return self
+        key = (device.vendor_id, device.product_id, device.usage_page, device.usage)
+        got = self._per_device.get(key)
+        if got is None:
+            if any(p.device_match.matches(*key) for p in cfg.input.profiles):
+                got = params_from_config(cfg.for_device(*key), profiles=False)
+            else:
+                got = self
+            self._per_device[key] = got
+        return got
+
+    @cached_property
+    def frame(self) -> str:
+        """The arcball's and trackball's frame: ``mapping.frame``, with "auto" resolved by the rig: "level"
+        without a roll joint, "eye" (the lecture's arcball, roll and all) with one."""
+        f = self.mapping.frame
+        if f == "auto":
+            return "eye" if self.limits.has_roll else "level"
+        return f
 
     @cached_property
     def mapping_context(self) -> MappingContext:
@@ -71,11 +115,13 @@ class Params:
             rate_deadzone=m.rate_deadzone,
             idle_end_s=m.idle_end_s,
             idle_drag=m.drag == "idle",
+            frame=self.frame,
         )
 
 
-def params_from_config(cfg: Config) -> Params:
-    """The step's parameters for ``cfg`` (already checked by the config loader)."""
+def params_from_config(cfg: Config, *, profiles: bool = True) -> Params:
+    """The step's parameters for ``cfg`` (already checked by the config loader). ``profiles``: keep the
+    config's ``[[input.profiles]]`` for :meth:`Params.for_device` (a device's own params have none)."""
     pan = cfg.joint("pan")
     tilt = cfg.joint("tilt")
     roll = cfg.joint("roll")
@@ -104,7 +150,17 @@ def params_from_config(cfg: Config) -> Params:
         rate_max=math.radians(m.rate_max_deg_s),
         rate_return_s=m.rate_return_s,
         rate_deadzone=m.rate_deadzone,
+        frame=m.frame,
+        axis_deadzone=m.axis_deadzone,
+        axis_expo=m.axis_expo,
+        axis_timeout_s=m.axis_timeout_s,
+        axis_reports=m.axis_reports,
     )
+    buttons = {int(k): parse_action(v) for k, v in cfg.buttons.items()}
+    for i, direction in enumerate(HAT_DIRECTIONS, start=1):  # the hat's directions are buttons 33-40
+        action = cfg.hat.get(direction, "none")
+        if action != "none":
+            buttons[HAT_BUTTON_BASE + i] = parse_action(action)
     home = limits.clamp((math.radians(cfg.motion.home_pan_deg), _rad(cfg.motion.home_tilt_deg), 0.0))
     presets = {
         name: limits.clamp((math.radians(p.pan_deg), _rad(p.tilt_deg), math.radians(p.roll_deg)))
@@ -118,12 +174,13 @@ def params_from_config(cfg: Config) -> Params:
         home=home,
         home_at_start=cfg.motion.home_at_start,
         mapping=mp,
-        buttons={int(k): parse_action(v) for k, v in cfg.buttons.items()},
+        buttons=buttons,
         wheel={k: parse_action(v) for k, v in cfg.wheel.items()},
         presets=presets,
         input_lost=cfg.policy.input_lost,
         input_lost_timeout_s=cfg.policy.input_lost_timeout_s,
         rate_timeout_s=cfg.policy.rate_timeout_s,
+        profiles_config=cfg if profiles and cfg.input.profiles else None,
     )
 
 

@@ -8,14 +8,20 @@ readings) and advances time to ``now``:
    head moved beyond them): nothing jumps at start or after a reconnect. Motion goes
    through the mapping to a new target, which is projected onto the joint limits at once; buttons and
    the wheel trigger their actions (``params.buttons``/``params.wheel``).
+   An axis device's deflections (``Deflection``: a SpaceMouse, joystick or game pad, whatever the
+   mapping) become rates, which turn the target exactly as a rate command does, with a deadman of their
+   own (``mapping.axis_timeout_s``); the local device needs no lease and overrides a command's motion,
+   as the trackball does, while a device at rest leaves other motion alone.
 2. Time: the mapping's time step (a drag ends after ``idle_end_s`` without motion; the rate stick
-   integrates and springs back); a rate command turns the target until its deadman time; with the
-   ``neutral`` input-lost policy the target becomes home once the input has been gone for
-   ``input_lost_timeout_s``.
+   integrates and springs back); a rate (a command's or a device's) turns the target, exactly from the
+   moment it was set until its deadman time, held at the joint limits; with the ``neutral`` input-lost
+   policy the target becomes home once the input has been gone for ``input_lost_timeout_s``.
 3. The command follows the target (:func:`bridge.control.follower.follow`) under the speed and
    acceleration bounds.
 
-The state is never mutated: the step returns a new one. Pure: no I/O, no clock, no logging.
+``params`` are those of the rig; the input device last announced (``InputDevice``) picks its own
+(``Params.for_device``: the ``[[input.profiles]]`` that match it). The state is never mutated: the step
+returns a new one. Pure: no I/O, no clock, no logging.
 """
 
 from __future__ import annotations
@@ -26,11 +32,14 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 from bridge.control import mappings as mp
+from bridge.control.axes import stick_rates
 from bridge.control.events import (
     ClearHold,
+    Deflection,
     Event,
     Goto,
     Home,
+    InputDevice,
     InputLost,
     InputResumed,
     Motion,
@@ -74,9 +83,12 @@ class State:
     lost_since: float | None = None
     lost_handled: bool = False
     presets: Mapping[str, Joints] = field(default_factory=dict)
-    rate: Joints = _ZERO3  # rad/s of a rate command (zero: none)
-    rate_until: float = -math.inf  # the rate command's deadman: it ends at this clock time
+    rate: Joints = _ZERO3  # rad/s of a rate command or an axis device (zero: none)
+    rate_until: float = -math.inf  # the rate's deadman: it ends at this clock time
     speed_cap: float | None = None  # rad/s of a goto with a speed, until it arrives or the target changes
+    rate_t: float = -math.inf  # the rate has turned the target up to this time
+    rate_by_device: bool = False  # the rate is the local axis device's (not a command's)
+    device: InputDevice | None = None  # the local input device (its profile applies)
 
 
 @dataclass(frozen=True, slots=True)
@@ -109,10 +121,12 @@ def _goals(j: Joints, axes: tuple[str, ...]) -> tuple[float, ...]:
 class _Step:
     """The working copy of one step (mutable inside ``step`` only)."""
 
-    def __init__(self, s: State, now: float, p: Params) -> None:
+    def __init__(self, s: State, now: float, base: Params, t0: float | None = None) -> None:
         self.s = s
         self.now = now
-        self.p = p
+        self.t0 = now if t0 is None else t0  # the time of the previous step
+        self.base = base  # the rig's params
+        self.p = base.for_device(s.device)  # the input device's (its profile applied)
         self.changed = False
 
     # -- helpers ------------------------------------------------------------------------------------
@@ -131,6 +145,7 @@ class _Step:
         s = self.s
         s.rate = _ZERO3
         s.rate_until = -math.inf
+        s.rate_by_device = False
         s.speed_cap = None
 
     def context(self) -> mp.MappingContext:
@@ -142,6 +157,22 @@ class _Step:
     def stop_here(self) -> None:
         """Hold: the target becomes the command (the follower brakes within its bound)."""
         self.set_target(self.s.command)
+
+    def brake_here(self) -> None:
+        """A rate ends (released, zero, or its deadman): the target becomes where the command comes to
+        rest braking at ``max_accel`` from its velocity now (the follower's discrete braking curve:
+        ``(v^2 + v a dt) / 2a`` ahead), within the limits. The camera decelerates onto it with no
+        reversal, instead of overshooting the command's present position and coming back."""
+        s = self.s
+        v = s.velocity
+        speed = math.hypot(*v)
+        if speed == 0.0:
+            self.set_target(s.command)
+            return
+        a = self.p.max_accel
+        ahead = (speed + a * max(self.now - self.t0, 0.0)) / (2.0 * a)  # distance / speed
+        c = s.command
+        self.set_target((c[0] + v[0] * ahead, c[1] + v[1] * ahead, c[2] + v[2] * ahead))
 
     def gain(self) -> float:
         f = 1.0
@@ -341,11 +372,62 @@ class _Step:
             return
         if not any(ev.rates) or ev.until <= self.now:
             if s.rate != _ZERO3:
-                self.stop_here()
+                self.integrate()
+                if s.rate != _ZERO3:
+                    self.brake_here()
             return
+        self.integrate()  # the rate so far, up to now
         self.set_target(s.target)  # ends a goto's speed and the drag
         s.rate = ev.rates
         s.rate_until = ev.until
+        s.rate_t = self.now
+
+    def deflection(self, ev: Deflection) -> None:
+        """An axis device's deflections: rates (the mapping's shaping, ``rate_max`` times the held
+        fine/coarse factor, the inverts) held until ``axis_timeout_s`` after the device last confirmed
+        them; zero rates (every axis in the dead zone) stop the motion the device started, where it is."""
+        s, m = self.s, self.p.mapping
+        if not s.started or s.hold or s.fault_hold:
+            return
+        r = stick_rates(
+            ev.stick,
+            m.rate_max * self.gain(),
+            m.axis_shaping,
+            invert_pan=m.invert_x,
+            invert_tilt=m.invert_y,
+        )
+        held_by_t = m.axis_reports == "change" or (m.axis_reports == "auto" and not ev.streams)
+        until = (ev.t if held_by_t else ev.t_report) + m.axis_timeout_s
+        rates = (r.pan, r.tilt, r.roll if self.p.limits.has_roll else 0.0)
+        mine = s.rate_by_device and s.rate != _ZERO3
+        if rates == _ZERO3 or until <= self.now:
+            if mine:
+                self.integrate()
+                if s.rate != _ZERO3:  # (the deadman may have stopped it already)
+                    self.brake_here()
+            return
+        if mine:
+            self.integrate()  # the old rate up to now; then the new one from now
+            if s.rate == _ZERO3:  # its deadman had passed: this is a new motion
+                self.set_target(s.target)
+        else:
+            self.integrate()
+            self.set_target(s.target)  # ends a command's rate, a goto's speed and the drag
+        s.rate = rates
+        s.rate_until = until
+        s.rate_t = self.now
+        s.rate_by_device = True
+
+    def device(self, ev: InputDevice) -> None:
+        """The input device (re)appeared: its profile applies from now (and its mapping mode, if its
+        profile names another one)."""
+        s = self.s
+        before = self.p.mapping.mode
+        s.device = ev
+        self.p = self.base.for_device(ev)
+        if self.p.mapping.mode != before and self.p.mapping.mode in self.p.modes:
+            s.mode = self.p.mapping.mode
+            s.cursor = mp.REST
 
     def stop(self) -> None:
         if self.s.started:
@@ -377,7 +459,7 @@ class _Step:
         if s.target != before:
             self.changed = True
         if s.rate != _ZERO3:
-            self.turn(dt)
+            self.integrate()
         if (
             not s.input_ok
             and not s.lost_handled
@@ -397,19 +479,23 @@ class _Step:
             if s.speed_cap is not None and s.command == s.target and s.velocity == _ZERO3:
                 s.speed_cap = None  # arrived: the goto's speed is done
 
-    def turn(self, dt: float) -> None:
-        """A rate command: the target turns at the rates over the part of the step before the deadman,
-        held at the joint limits (the rate does not wind up beyond them)."""
+    def integrate(self) -> None:
+        """The rate (a command's or a device's) turns the target over the part of this step it has been
+        on and before its deadman (exactly: from ``rate_t`` or the previous step to ``min(now, until)``),
+        held at the joint limits: the rate does not wind up beyond them. At the deadman it stops."""
         s = self.s
-        span = min(self.now, s.rate_until) - (self.now - dt)
+        if s.rate == _ZERO3:
+            return
+        span = min(self.now, s.rate_until) - max(self.t0, s.rate_t)
         if span > 0.0:
             r, t = s.rate, s.target
             moved = self.p.limits.clamp((t[0] + r[0] * span, t[1] + r[1] * span, t[2] + r[2] * span))
             if moved != t:
                 self.changed = True
             s.target = moved
+        s.rate_t = self.now
         if self.now >= s.rate_until:
-            self.stop_here()  # the deadman: the sender went quiet
+            self.brake_here()  # the deadman: the sender (or the device) went quiet
 
     def max_speed(self, dt: float) -> float:
         """The speed bound of this step: ``max_speed``, or a goto's lower speed, approached from the
@@ -454,6 +540,9 @@ def _clone(s: State) -> State:
     n.rate = s.rate
     n.rate_until = s.rate_until
     n.speed_cap = s.speed_cap
+    n.rate_t = s.rate_t
+    n.rate_by_device = s.rate_by_device
+    n.device = s.device
     return n
 
 
@@ -488,7 +577,7 @@ def step(state: State, events: Iterable[Event], now: float, params: Params) -> t
     s = _clone(state)
     dt = max(now - s.t, 0.0)
     s.t = max(now, s.t)
-    w = _Step(s, now, params)
+    w = _Step(s, now, params, now - dt)
     for ev in events:
         if isinstance(ev, Present):
             w.present(ev)
@@ -500,6 +589,10 @@ def step(state: State, events: Iterable[Event], now: float, params: Params) -> t
             w.goto(ev)
         elif isinstance(ev, Rate):
             w.rate(ev)
+        elif isinstance(ev, Deflection):
+            w.deflection(ev)
+        elif isinstance(ev, InputDevice):
+            w.device(ev)
         elif isinstance(ev, Stop):
             w.stop()
         elif isinstance(ev, Home):

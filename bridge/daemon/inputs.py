@@ -7,8 +7,10 @@
 - :class:`DirectInput` (fake-clock tests): the loop itself calls the source's ``wait``/``drain``; with
   the fake HID backend a wait advances the fake clock to the next scripted report or the timeout.
 
-Both turn a batch into control events (:func:`events_of`) and remember each batch's first read time, so
-the loop can measure input-to-wire latency.
+Both turn a batch into control events (:class:`~bridge.daemon.device_input.DeviceEvents`: the device's
+identity, a pointer's motion by :func:`events_of`, an axis device's buttons, hat and deflections, and
+the re-assertion of a silent, deflected axis device's state every ``REASSERT_S``) and remember each
+batch's first read time, so the loop can measure input-to-wire latency.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from typing import Protocol
 
 from bridge.clock import Clock
 from bridge.control.events import Event, InputLost, InputResumed, Motion
+from bridge.daemon.device_input import DeviceEvents
 from bridge.daemon.inbox import Inbox
 from bridge.hid.source import InputBatch, InputSource
 
@@ -95,23 +98,36 @@ class ThreadedInput:
         self._thread: threading.Thread | None = None
         self.error: BaseException | None = None
         self.connected: bool | None = None if source is None else source.connected
+        self.device_events = DeviceEvents()
 
     def start(self) -> None:
         if self.source is None or self._thread is not None:
             return
         self.connected = self.source.connected
+        opened = self.device_events.opened(self.source.device)
+        if opened:
+            self.inbox.put(HidBatch(opened, None))
         self._thread = threading.Thread(target=self._run, name="hid-reader", daemon=True)
         self._thread.start()
 
     def _run(self) -> None:
         src = self.source
         assert src is not None
+        dev = self.device_events
+        clock = src.clock
         try:
             while not self._stop.is_set():
-                if not src.wait(self.SLICE_S) and src.connected:
+                timeout = self.SLICE_S
+                due = dev.due()
+                if due < math.inf:  # an axis device held deflected: re-assert it on time
+                    timeout = min(timeout, max(due - clock.monotonic(), 0.0))
+                if not src.wait(timeout) and src.connected:
+                    now = clock.monotonic()
+                    if now >= dev.due():
+                        self.inbox.put(HidBatch(dev.reassert(now), None))
                     continue
                 batch = src.drain()
-                events = events_of(batch)
+                events = dev.batch(batch, src.device, clock.monotonic())
                 self.connected = batch.connected
                 if events:
                     self.inbox.put(HidBatch(events, batch.t_first))
@@ -148,11 +164,15 @@ class DirectInput:
         self.inbox = inbox if inbox is not None else Inbox()
         self.connected: bool | None = None if source is None else source.connected
         self.error: BaseException | None = None
+        self.device_events = DeviceEvents()
 
     def start(self) -> None:
-        """Nothing to start: the loop drives the source."""
+        """Nothing to start: the loop drives the source (the device it opened is announced)."""
         if self.source is not None:
             self.connected = self.source.connected
+            opened = self.device_events.opened(self.source.device)
+            if opened:
+                self.inbox.put(HidBatch(opened, None))
 
     def wait(self, timeout: float) -> None:
         if len(self.inbox):
@@ -167,12 +187,16 @@ class DirectInput:
         got = self.source.wait(whole) if whole > 0 else False
         if got or not self.source.connected:
             batch = self.source.drain()
-            events = events_of(batch)
+            events = self.device_events.batch(batch, self.source.device, self.clock.monotonic())
             self.connected = batch.connected
             if events:
                 self.inbox.put(HidBatch(events, batch.t_first))
                 return
-        rest = timeout - (self.clock.monotonic() - start)
+        now = self.clock.monotonic()
+        if self.source.connected and now >= self.device_events.due():
+            self.inbox.put(HidBatch(self.device_events.reassert(now), None))
+            return
+        rest = timeout - (now - start)
         if rest > 0:
             self.clock.sleep(rest)
 

@@ -5,8 +5,12 @@ Pure functions, no I/O, no clock. Radians inside: rates are rad/s.
 Deflection (:func:`deflection`): ``d = (v - c) / h`` with ``c = (lmin + lmax) / 2`` and
 ``h = (lmax - lmin) / 2``, clamped to [-1, 1]; from the field's LOGICAL range, never its size.
 
-Shaping (:class:`AxisShaping`): a dead zone (|d| at or below it gives 0; beyond it, d is rescaled so
-that full deflection is still 1), then expo ``r = (1 - e) d + e d^3``.
+Shaping (:class:`AxisShaping`, defined once in :mod:`bridge.control.axes`, which the control step uses,
+and re-exported here): a dead zone (|d| at or below it gives 0; beyond it, d is rescaled so that full
+deflection is still 1), then expo ``r = (1 - e) d + e d^3``.
+
+The device's axes become one signed deflection per joint (:func:`stick_of`, the table below: this is
+where the Usage Tables' frames are known); the step turns those into rates (``stick_rates``).
 
 Rates (:func:`axis_rates`), in the frames of the HID Usage Tables (+X right, +Y toward the user, +Z
 down, right-handed rotations), with this project's signs (pan + = counter-clockwise seen from above,
@@ -32,7 +36,17 @@ joystick / game pad             X (right of centre:   ``pan' = -max * r(X)`` (pa
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+
+from bridge.control.axes import (
+    DEFAULT_DEADZONE,
+    DEFAULT_EXPO,
+    DEFAULT_SHAPING,
+    AngularRates,
+    AxisShaping,
+    dead_zone,
+    expo,
+    stick_rates,
+)
 
 from .kind import DeviceKind
 
@@ -51,10 +65,8 @@ __all__ = [
     "expo",
     "hat_direction",
     "hat_vector",
+    "stick_of",
 ]
-
-DEFAULT_DEADZONE = 0.1
-DEFAULT_EXPO = 0.3
 
 #: Hat directions: 0 is centred (the Null State), then clockwise from up, as Linux hid-input numbers them.
 HAT_CENTRED = 0
@@ -102,68 +114,31 @@ def hat_vector(direction: int) -> tuple[int, int]:
     return _HAT_VECTORS[direction] if 0 <= direction < len(_HAT_VECTORS) else (0, 0)
 
 
-def dead_zone(d: float, zone: float) -> float:
-    """0 when ``|d| <= zone``; beyond it ``sign(d) * (|d| - zone) / (1 - zone)``, so +-1 stays +-1.
-
-    ``zone`` in [0, 1); a ValueError otherwise.
-    """
-    if not 0.0 <= zone < 1.0:
-        raise ValueError(f"dead zone {zone} is outside [0, 1)")
-    a = abs(d)
-    if a <= zone:
-        return 0.0
-    r = (a - zone) / (1.0 - zone)
-    r = 1.0 if r > 1.0 else r
-    return r if d > 0 else -r
-
-
-def expo(d: float, e: float) -> float:
-    """``(1 - e) d + e d^3``: linear at ``e = 0``, cubic at ``e = 1``; ``e`` outside [0, 1]: ValueError."""
-    if not 0.0 <= e <= 1.0:
-        raise ValueError(f"expo {e} is outside [0, 1]")
-    return (1.0 - e) * d + e * d * d * d
-
-
-@dataclass(frozen=True, slots=True)
-class AxisShaping:
-    """Dead zone then expo, applied to a deflection: ``shaping(d) = expo(dead_zone(d, deadzone), expo)``.
-
-    ``deadzone`` in [0, 1) (default 0.1, ``mapping.axis_deadzone``); ``expo`` in [0, 1] (default 0.3,
-    ``mapping.axis_expo``). Bad values are a ValueError naming them.
-    """
-
-    deadzone: float = DEFAULT_DEADZONE
-    expo: float = DEFAULT_EXPO
-
-    def __post_init__(self) -> None:
-        if not 0.0 <= self.deadzone < 1.0:
-            raise ValueError(f"dead zone {self.deadzone} is outside [0, 1)")
-        if not 0.0 <= self.expo <= 1.0:
-            raise ValueError(f"expo {self.expo} is outside [0, 1]")
-
-    def __call__(self, d: float) -> float:
-        return expo(dead_zone(d, self.deadzone), self.expo)
-
-
-@dataclass(frozen=True, slots=True)
-class AngularRates:
-    """Angular rates in rad/s: ``pan`` + = counter-clockwise seen from above (LEFT), ``tilt`` + = up,
-    ``roll`` + = the right side going down, rolling right (for a rig with a roll joint)."""
-
-    pan: float = 0.0
-    tilt: float = 0.0
-    roll: float = 0.0
-
-    @property
-    def is_zero(self) -> bool:
-        return self.pan == 0.0 and self.tilt == 0.0 and self.roll == 0.0
+def stick_of(kind: DeviceKind, axes: Mapping[str, float]) -> tuple[float, float, float]:
+    """The signed deflections ``(pan, tilt, roll)`` that a device's axes command (the module table):
+    ``sign * d(axis)``, so that + is the rate's + (pan left, tilt up, roll right); a missing axis counts
+    as centred. What becomes of them (dead zone, expo, the rate) is :func:`bridge.control.axes.stick_rates`.
+    A pointer device has no deflections: ValueError."""
+    if kind is DeviceKind.MULTI_AXIS:
+        table = MULTI_AXIS_RATE_AXES
+    elif kind in (DeviceKind.JOYSTICK, DeviceKind.GAMEPAD):
+        table = STICK_RATE_AXES
+    else:
+        raise ValueError(f"a {kind.value} device has no absolute axes to command rates")
+    out = [0.0, 0.0, 0.0]
+    for i, rate in enumerate(("pan", "tilt", "roll")):
+        entry = table.get(rate)
+        if entry is not None:
+            d = axes.get(entry[0], 0.0)
+            out[i] = entry[1] * d if d != 0.0 else 0.0
+    return (out[0], out[1], out[2])
 
 
 def axis_rates(
     kind: DeviceKind,
     axes: Mapping[str, float],
     max_rate: float,
-    shaping: AxisShaping = AxisShaping(),
+    shaping: AxisShaping = DEFAULT_SHAPING,
     *,
     invert_pan: bool = False,
     invert_tilt: bool = False,
@@ -176,19 +151,6 @@ def axis_rates(
     ``invert_y``). With every axis inside the dead zone all three rates are exactly 0.0.
     A pointer device has no deflections: ValueError.
     """
-    if kind is DeviceKind.MULTI_AXIS:
-        table = MULTI_AXIS_RATE_AXES
-    elif kind in (DeviceKind.JOYSTICK, DeviceKind.GAMEPAD):
-        table = STICK_RATE_AXES
-    else:
-        raise ValueError(f"a {kind.value} device has no absolute axes to command rates")
-    out = {"pan": 0.0, "tilt": 0.0, "roll": 0.0}
-    for rate, (axis, sign) in table.items():
-        r = shaping(axes.get(axis, 0.0))
-        if r != 0.0:
-            out[rate] = sign * max_rate * r
-    if invert_pan and out["pan"] != 0.0:
-        out["pan"] = -out["pan"]
-    if invert_tilt and out["tilt"] != 0.0:
-        out["tilt"] = -out["tilt"]
-    return AngularRates(out["pan"], out["tilt"], out["roll"])
+    return stick_rates(
+        stick_of(kind, axes), max_rate, shaping, invert_pan=invert_pan, invert_tilt=invert_tilt
+    )

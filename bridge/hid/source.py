@@ -180,6 +180,19 @@ class InputSource(Protocol):
     @property
     def connected(self) -> bool: ...
 
+    @property
+    def device(self) -> DeviceInfo | None:
+        """The device open now (``None`` while disconnected)."""
+        ...
+
+    @property
+    def kind(self) -> DeviceKind | None: ...
+
+    @property
+    def clock(self) -> Clock:
+        """The clock the read times are on."""
+        ...
+
     def open(self) -> None: ...
 
     def wait(self, timeout: float) -> bool: ...

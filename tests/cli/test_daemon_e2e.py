@@ -34,12 +34,13 @@ SLIMBLADE = (
 )
 
 
-def rig_config(tmp_path: Path, sim: Sim, **policy: object) -> Path:
+def rig_config(tmp_path: Path, sim: Sim, frame: str = "auto", **policy: object) -> Path:
     cfg = Config()
     cfg = dataclasses.replace(
         cfg.with_overrides(port=str(sim.path)),
         bus=dataclasses.replace(cfg.with_overrides(port=str(sim.path)).bus, usb_latency_ms=10.0),
         policy=dataclasses.replace(cfg.policy, **policy),
+        mapping=dataclasses.replace(cfg.mapping, frame=frame),
     )
     path = tmp_path / "rig.toml"
     path.write_text(dump_config(cfg))
@@ -65,13 +66,17 @@ def telemetry(path: Path) -> list[list[float | None]]:
     return [[float(c) if c else None for c in ln.split(",")] for ln in lines[1:]]
 
 
-def expected_after_one_drag(dx: int, dy: int) -> tuple[float, float]:
-    """The rotation core's answer for one drag of (dx, dy) counts from the centre, from pan = tilt = 0."""
+def expected_after_one_drag(dx: int, dy: int, frame: str = "eye") -> tuple[float, float]:
+    """The rotation core's answer for one drag of (dx, dy) counts from the centre, from pan = tilt = 0:
+    in the eye frame (the lecture's arcball) ``q0 * d``; in the level frame the rotation vector of ``d``,
+    its part about the camera's up axis as pan and its part about the camera's left axis as -tilt."""
     c = Config().mapping.counts_per_unit
-    q = multiply(
-        (1.0, 0.0, 0.0, 0.0), camera_delta(arcball(project_sphere(0.0, 0.0), project_sphere(dx / c, -dy / c)))
-    )
-    pan, tilt = pan_tilt_from_quat(q)
+    d = camera_delta(arcball(project_sphere(0.0, 0.0), project_sphere(dx / c, -dy / c)))
+    if frame == "level":
+        w, x, y, z = d
+        k = 2.0 * math.atan2(math.sqrt(x * x + y * y + z * z), w) / math.sqrt(x * x + y * y + z * z)
+        return math.degrees(k * z), math.degrees(-k * y)
+    pan, tilt = pan_tilt_from_quat(multiply((1.0, 0.0, 0.0, 0.0), d))
     return math.degrees(pan), math.degrees(tilt)
 
 
@@ -101,14 +106,15 @@ def run_daemon(
     return json.loads(summary.read_text()), telemetry(tel)
 
 
+@pytest.mark.parametrize("frame", ["eye", "auto"])
 def test_scripted_motion_ends_where_the_rotation_core_says(
-    tmp_path: Path, sim: Sim, umockdev_run: str
+    tmp_path: Path, sim: Sim, umockdev_run: str, frame: str
 ) -> None:
     script = tmp_path / "motion.jsonl"
     script.write_text("".join(json.dumps({"t": 0.01 * i, "dx": 20, "dy": -10}) + "\n" for i in range(30)))
     testbed = build_testbed(tmp_path, "--descriptor", str(SLIMBLADE), "--script", str(script))
-    summary, rows = run_daemon(tmp_path, rig_config(tmp_path, sim), testbed, 3.5)
-    pan, tilt = expected_after_one_drag(600, -300)
+    summary, rows = run_daemon(tmp_path, rig_config(tmp_path, sim, frame), testbed, 3.5)
+    pan, tilt = expected_after_one_drag(600, -300, "eye" if frame == "eye" else "level")  # auto: level
     last = rows[-1]
     assert last[1] == pytest.approx(pan, abs=1e-9) and last[2] == pytest.approx(tilt, abs=1e-9)  # target
     assert abs(last[5] - pan) <= TICK_DEG and abs(last[6] - tilt) <= TICK_DEG
@@ -128,7 +134,7 @@ def test_a_recording_replays_through_the_daemon(tmp_path: Path, sim: Sim, umockd
     rec = tmp_path / "ball.hid"
     rec.write_text(f"R: 75 {descriptor}\nN: Recorded Ball\nI: 3 1209 0001\n" + "\n".join(events) + "\n")
     testbed = build_testbed(tmp_path, "--recording", str(rec))
-    _, rows = run_daemon(tmp_path, rig_config(tmp_path, sim), testbed, 3.0)
+    _, rows = run_daemon(tmp_path, rig_config(tmp_path, sim, "eye"), testbed, 3.0)
     pan, tilt = expected_after_one_drag(-400, 200)
     assert pan > 0 and tilt < 0  # left and down
     last = rows[-1]

@@ -81,7 +81,8 @@ def test_default_feel_right_pans_right_up_tilts_up_an_inch_is_10_to_60_deg() -> 
 
 
 def test_the_arcball_target_is_the_rotation_core_formula() -> None:
-    d = Driver(params())
+    # the lecture's arcball: the eye frame (q0 * d); the default on a pan-tilt head is the level frame
+    d = Driver(params(frame="eye"))
     d.roll(50, -30, reports=8)  # one drag: cursor (400, 240) counts = (0.1, 0.06) ball units
     expected = multiply(
         (1.0, 0.0, 0.0, 0.0), camera_delta(arcball(project_sphere(0.0, 0.0), project_sphere(0.1, 0.06)))
@@ -89,6 +90,19 @@ def test_the_arcball_target_is_the_rotation_core_formula() -> None:
     pan, tilt = pan_tilt_from_quat(expected)
     assert d.s.target[0] == pytest.approx(pan, abs=1e-12)
     assert d.s.target[1] == pytest.approx(tilt, abs=1e-12)
+
+
+def test_the_level_arcball_pans_by_the_yaw_part_and_tilts_by_the_pitch_part() -> None:
+    # the default on a pan-tilt head: the same arcball rotation d, its rotation vector's part about the
+    # camera's up axis turned about world up, its part about the camera's left axis about that axis
+    assert params().mapping_context.frame == "level"
+    d = Driver(params())
+    d.roll(50, -30, reports=8)
+    w, x, y, z = camera_delta(arcball(project_sphere(0.0, 0.0), project_sphere(0.1, 0.06)))
+    k = 2.0 * math.atan2(math.sqrt(x * x + y * y + z * z), w) / math.sqrt(x * x + y * y + z * z)
+    assert d.s.target[0] == pytest.approx(k * z, abs=1e-12)  # pan += yaw (cursor right: negative)
+    assert d.s.target[1] == pytest.approx(-k * y, abs=1e-12)  # tilt -= pitch about +y (cursor up: up)
+    assert d.s.target[0] < 0.0 < d.s.target[1]
 
 
 def test_arcball_is_path_independent_within_a_drag() -> None:

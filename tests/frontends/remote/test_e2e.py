@@ -290,7 +290,8 @@ def why(steered: dict[str, Any]) -> str:
 
 def test_the_remote_gimbal_ends_where_the_local_steering_ends(steered: dict[str, Any]) -> None:
     local, a = steered["local"]["final"], steered["a"]["final"]
-    assert local["target"]["pan_deg"] < -20.0 and local["target"]["tilt_deg"] < -1.0  # it went somewhere
+    # it went somewhere: right, and down on balance (level frame: the vertical parts add up to it)
+    assert local["target"]["pan_deg"] < -20.0 and local["target"]["tilt_deg"] < 0.0
     assert close_enough(a["target"], local["target"], 1e-6), why(steered)
     assert close_enough(a["present"], local["present"], TICK_DEG)
     op = steered["operator"]
@@ -414,7 +415,7 @@ def test_the_lease_one_controller_at_a_time(tmp_path: Path, procs: list[Proc], s
     try:
         for _ in range(10):
             send([Motion(counts=((40, -20),))])
-        pan, tilt = expected_after_one_drag(400, -200)  # all 10 applied: what the rotation core says
+        pan, tilt = expected_after_one_drag(400, -200, "level")  # all 10 applied (the default frame)
         want = {"pan_deg": pan, "tilt_deg": tilt}
         moved = until(state, lambda st: close_enough(st["target"], want, 1e-9))
         assert moved["controller"] == "remote:alice"

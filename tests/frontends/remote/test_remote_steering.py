@@ -19,7 +19,7 @@ import pytest
 
 from bridge.clock import FakeClock
 from bridge.config import Config
-from bridge.control.events import Event, Motion
+from bridge.control.events import Event, InputDevice, Motion
 from bridge.daemon.commands.service import CommandService
 from bridge.daemon.inbox import Inbox
 from bridge.daemon.inputs import DirectInput, HidBatch
@@ -76,7 +76,13 @@ class RecordingInput(DirectInput):
     def take(self) -> list[object]:
         items = super().take()
         now = self.clock.monotonic()
-        self.batches.extend((now, it) for it in items if isinstance(it, HidBatch))
+        for it in items:
+            if isinstance(it, HidBatch):
+                # the local device's announcement (InputDevice: its [[input.profiles]]) is the rig's own
+                # business; an operator's batches carry its input only
+                events = [e for e in it.events if not isinstance(e, InputDevice)]
+                if events:
+                    self.batches.append((now, HidBatch(events, it.t_first)))
         return items
 
 
@@ -214,7 +220,9 @@ def test_remote_steering_is_the_local_steering_tick_for_tick(
     assert rd.state.target == ld.state.target and rd.state.command == ld.state.command
     assert rd.bus.writes == ld.bus.writes  # FakeServoBus keeps every goal
     pan, tilt = deg(ld.state.target)[:2]
-    assert pan < -20.0 and tilt < -1.0  # the motion went somewhere
+    # the motion went somewhere: right, and down on balance (the level frame keeps a horizontal drag's
+    # tilt, so the tilt is what the vertical parts add up to; the eye frame lowered it further)
+    assert pan < -20.0 and tilt < 0.0
     assert list(rd.stats.latency) == list(ld.stats.latency)
     assert tracker.stats.gaps == 0 and tracker.stats.stale == 0
 
