@@ -70,6 +70,7 @@ class Params:
     input_lost_timeout_s: float = 1.0
     rate_timeout_s: float = 0.5
     modes: tuple[str, ...] = MAPPING_MODES
+    tick_s: float = 0.005  # the control period (1 / motion.rate_hz): how a stop's braking is planned
     #: The config, when it has ``[[input.profiles]]``: :meth:`for_device` makes each device's params of it.
     profiles_config: Config | None = field(default=None, compare=False, repr=False)
     _per_device: dict[tuple[int, int, int, int], Params] = field(
@@ -180,6 +181,7 @@ def params_from_config(cfg: Config, *, profiles: bool = True) -> Params:
         input_lost=cfg.policy.input_lost,
         input_lost_timeout_s=cfg.policy.input_lost_timeout_s,
         rate_timeout_s=cfg.policy.rate_timeout_s,
+        tick_s=1.0 / cfg.motion.rate_hz,
         profiles_config=cfg if profiles and cfg.input.profiles else None,
     )
 

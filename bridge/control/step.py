@@ -161,8 +161,9 @@ class _Step:
     def brake_here(self) -> None:
         """A rate ends (released, zero, or its deadman): the target becomes where the command comes to
         rest braking at ``max_accel`` from its velocity now (the follower's discrete braking curve:
-        ``(v^2 + v a dt) / 2a`` ahead), within the limits. The camera decelerates onto it with no
-        reversal, instead of overshooting the command's present position and coming back."""
+        ``(v^2 + v a dt) / 2a`` ahead, ``dt`` the control period or this step if longer), within the
+        limits. The camera decelerates onto it with no reversal, instead of overshooting the command's
+        present position and coming back."""
         s = self.s
         v = s.velocity
         speed = math.hypot(*v)
@@ -170,7 +171,8 @@ class _Step:
             self.set_target(s.command)
             return
         a = self.p.max_accel
-        ahead = (speed + a * max(self.now - self.t0, 0.0)) / (2.0 * a)  # distance / speed
+        dt = max(self.now - self.t0, self.p.tick_s)
+        ahead = (speed + a * dt) / (2.0 * a)  # distance / speed
         c = s.command
         self.set_target((c[0] + v[0] * ahead, c[1] + v[1] * ahead, c[2] + v[2] * ahead))
 
