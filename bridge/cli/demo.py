@@ -1,5 +1,6 @@
-"""``bridge demo [--duration S] [--plot OUT.png]``: the daemon steering simulated servos from a
-simulated trackball, on this machine, with nothing to set up.
+"""``bridge demo [--device trackball|spacemouse|gamepad|joystick] [--duration S] [--plot OUT.png]``: the
+daemon steering simulated servos from a simulated trackball (or SpaceMouse, game pad, joystick), on this
+machine, with nothing to set up.
 
 1. ``firmware-sim dxl`` (run as a command, never imported) serves two XL430-W250 servos with wire timing
    at 1 Mbit/s on a pseudo-terminal in a temporary directory.
@@ -10,6 +11,11 @@ simulated trackball, on this machine, with nothing to set up.
 3. The real daemon steers; a live status line shows on a terminal; at the end a summary: ticks, achieved
    rate, input-to-wire latency p50 and p99, worst tracking error, CPU share.
 
+``--device spacemouse|gamepad|joystick`` plays firmware-sim's scenario of that device instead (a
+SpaceNavigator, a DualShock 4, a change-only joystick, with their real descriptors and report timing:
+``firmware-sim trackball scenarios``), steering by rate; without umockdev the scenario's reports
+(``firmware-sim trackball scenarios --reports NAME``) play through the in-process fake device.
+
 Everything it started is stopped and its temporary files removed on every exit, Ctrl-C included.
 """
 
@@ -17,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import importlib.util
 import json
 import logging
@@ -29,7 +36,7 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from types import FrameType
 from typing import IO, Any
@@ -43,6 +50,7 @@ from ._rig import positive_float
 log = logging.getLogger(__name__)
 
 DEFAULT_DURATION_S = 7.0
+DEVICES = ("trackball", "spacemouse", "gamepad", "joystick")
 SIM_INSTALL_HINT = (
     "bridge demo needs the simulators (the firmware-sim command), which are not installed: from the "
     "checkout run `uv run bridge demo` (uv installs them), or install them with `uv sync --extra sim` "
@@ -68,17 +76,32 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
         ),
     )
     p.add_argument(
+        "--device",
+        choices=DEVICES,
+        default="trackball",
+        help="what steers: the trackball (default), or a simulated SpaceMouse, game pad or joystick "
+        "(rate control; firmware-sim's scenarios)",
+    )
+    p.add_argument(
         "--duration",
         type=positive_float,
-        default=DEFAULT_DURATION_S,
+        default=None,
         metavar="S",
-        help=f"how long the daemon steers (default {DEFAULT_DURATION_S:g}; the motion takes about 5 s)",
+        help=f"how long the daemon steers (default {DEFAULT_DURATION_S:g}: the trackball's motion takes "
+        "about 5 s; a device's scenario: its length and 1.5 s)",
     )
     p.add_argument("--plot", metavar="OUT.png", help="also plot target, commanded and present pan/tilt")
     p.add_argument(
+        "--frame",
+        choices=("auto", "level", "eye"),
+        default=None,
+        help="the trackball's frame (mapping.frame; default auto: level on this pan-tilt rig); eye is the "
+        "lecture's arcball, whose long horizontal sweep lowers the tilt",
+    )
+    p.add_argument(
         "--fake-trackball",
         action="store_true",
-        help="use the in-process fake trackball even when umockdev-run is installed",
+        help="use the in-process fake device even when umockdev-run is installed",
     )
     p.set_defaults(func=_run)
 
@@ -165,28 +188,97 @@ def _run(args: argparse.Namespace) -> int:
     with contextlib.ExitStack() as stack, _terminate_on_sigterm():
         tmp = Path(tempfile.mkdtemp(prefix="bridge-demo-"))
         stack.callback(shutil.rmtree, tmp, ignore_errors=True)
-        link = _start_servos(fsim, tmp, stack)
-        from bridge.cli.demo_scenario import demo_config
-        from bridge.config import Config, dump_config
-
-        cfg = demo_config(Config(), link, tmp / "control.sock")
-        config_file = tmp / "demo.toml"
-        config_file.write_text(dump_config(cfg))
-        telemetry = tmp / "telemetry.csv"
-        if umockdev is not None:
-            mode = "umockdev: the real hidapi hidraw backend reads a simulated SlimBlade-layout trackball"
-            print(f"bridge demo: trackball via {mode}", file=sys.stderr)
-            summary = _run_under_umockdev(fsim, tmp, config_file, args.duration, telemetry, stack)
+        if args.device != "trackball":
+            summary, mode = _run_device(args, fsim, umockdev, tmp, stack)
         else:
-            mode = "the in-process fake hidraw device (umockdev-run is not installed)"
-            print(f"bridge demo: trackball via {mode}", file=sys.stderr)
-            summary = _run_in_process(cfg, args.duration, telemetry)
-        print(_summary_text(summary, mode))
+            link = _start_servos(fsim, tmp, stack)
+            from bridge.cli.demo_scenario import demo_config
+            from bridge.config import Config, dump_config
+
+            cfg = demo_config(Config(), link, tmp / "control.sock")
+            if args.frame is not None:
+                cfg = dataclasses.replace(cfg, mapping=dataclasses.replace(cfg.mapping, frame=args.frame))
+            config_file = tmp / "demo.toml"
+            config_file.write_text(dump_config(cfg))
+            duration = DEFAULT_DURATION_S if args.duration is None else args.duration
+            if umockdev is not None:
+                mode = "umockdev: the real hidapi hidraw backend reads a simulated SlimBlade-layout trackball"
+                print(f"bridge demo: trackball via {mode}", file=sys.stderr)
+                summary = _run_under_umockdev(fsim, tmp, config_file, duration, tmp / "telemetry.csv", stack)
+            else:
+                mode = "the in-process fake hidraw device (umockdev-run is not installed)"
+                print(f"bridge demo: trackball via {mode}", file=sys.stderr)
+                summary = _run_in_process(cfg, duration, tmp / "telemetry.csv")
+        print(_summary_text(summary, mode, args.device))
         if plot_path is not None:
             with atomic_output(plot_path, "--plot", suffix=".png") as tmp_plot:
-                _plot(telemetry, tmp_plot)
+                _plot(tmp / "telemetry.csv", tmp_plot, args.device, args.frame)
             print(f"bridge demo: plot written to {args.plot}", file=sys.stderr)
     return 0
+
+
+def _scenario_reports(fsim: str, name: str) -> tuple[dict[str, Any], list[tuple[float, bytes]]]:
+    """A firmware-sim scenario's device (its header line) and its timed reports, from the command."""
+    out = subprocess.run(
+        [fsim, "trackball", "scenarios", "--reports", name], capture_output=True, text=True, check=False
+    )
+    if out.returncode != 0:
+        raise DeviceError(f"firmware-sim trackball scenarios --reports {name} failed: {out.stderr.strip()}")
+    lines = out.stdout.splitlines()
+    head: dict[str, Any] = json.loads(lines[0])
+    reports = [(float(r["t"]), bytes.fromhex(r["data"])) for r in map(json.loads, lines[1:])]
+    return head, reports
+
+
+def _run_device(
+    args: argparse.Namespace, fsim: str, umockdev: str | None, tmp: Path, stack: contextlib.ExitStack
+) -> tuple[dict[str, Any], str]:
+    """The demo with a simulated SpaceMouse, game pad or joystick playing its scenario."""
+    from bridge.cli.demo_scenario import device_demo_config
+    from bridge.config import Config, dump_config
+
+    head, reports = _scenario_reports(fsim, args.device)
+    vid_pid = f"{head['vendor_id']}:{head['product_id']}"
+    link = _start_servos(fsim, tmp, stack)
+    cfg = device_demo_config(Config(), link, tmp / "control.sock", args.device, vid_pid)
+    config_file = tmp / "demo.toml"
+    config_file.write_text(dump_config(cfg))
+    duration = float(head["duration"]) + 1.5 if args.duration is None else args.duration
+    what = f"a simulated {head['manufacturer']} {head['product']} ({vid_pid}, firmware-sim's {args.device})"
+    telemetry = tmp / "telemetry.csv"
+    if umockdev is not None:
+        mode = f"umockdev: the real hidapi hidraw backend reads {what}"
+        print(f"bridge demo: {args.device} via {mode}; it steers by rate", file=sys.stderr)
+        testbed = tmp / "device"
+        build = subprocess.run(
+            [fsim, "trackball", "build", "--scenario", args.device, "--start-delay-ms", "2000",
+             "--out", str(testbed)],
+            capture_output=True, text=True, check=False,
+        )  # fmt: skip
+        if build.returncode != 0:
+            raise DeviceError(f"firmware-sim trackball build failed: {build.stderr.strip()}")
+        return _run_daemon_under_umockdev(
+            fsim, tmp, testbed, config_file, vid_pid, duration, telemetry, stack
+        ), mode
+    mode = f"the in-process fake hidraw device playing {what} (--fake-trackball, or no umockdev-run)"
+    print(f"bridge demo: {args.device} via {mode}; it steers by rate", file=sys.stderr)
+    from bridge.hid import fake
+
+    backend = fake.FakeHidBackend()
+    path = backend.add_device(
+        fake.FakeDeviceSpec(
+            bytes.fromhex(head["descriptor"]), int(head["vendor_id"], 16), int(head["product_id"], 16),
+            product=head["product"], manufacturer=head["manufacturer"],
+            usages=((int(head["usage_page"]), int(head["usage"])),),
+        )
+    )  # fmt: skip
+
+    def play() -> None:  # the motion starts once the daemon steers, as under umockdev
+        start = time.monotonic() + 0.3
+        for t, data in reports:
+            backend.schedule(path, start + t, data)
+
+    return _run_fake(cfg, vid_pid, duration, telemetry, backend, play), mode
 
 
 def _run_under_umockdev(
@@ -232,10 +324,26 @@ def _run_under_umockdev(
     )
     if build.returncode != 0:
         raise DeviceError(f"firmware-sim trackball build failed: {build.stderr.strip()}")
+    return _run_daemon_under_umockdev(
+        fsim, tmp, testbed, config_file, DEMO_VID_PID, duration, telemetry, stack
+    )
+
+
+def _run_daemon_under_umockdev(
+    fsim: str,
+    tmp: Path,
+    testbed: Path,
+    config_file: Path,
+    hid: str,
+    duration: float,
+    telemetry: Path,
+    stack: contextlib.ExitStack,
+) -> dict[str, Any]:
+    """``bridge run`` inside the testbed (``firmware-sim trackball run``), with the status line."""
     summary_file = tmp / "summary.json"
     argv = [
         fsim, "trackball", "run", str(testbed), "--",
-        sys.executable, "-m", "bridge", "run", "--config", str(config_file), "--hid", DEMO_VID_PID,
+        sys.executable, "-m", "bridge", "run", "--config", str(config_file), "--hid", hid,
         "--duration", repr(duration), "--telemetry", str(telemetry), "--summary", str(summary_file),
     ]  # fmt: skip
     daemon = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
@@ -256,7 +364,6 @@ def _run_under_umockdev(
 
 def _run_in_process(cfg: Any, duration: float, telemetry: Path) -> dict[str, Any]:
     from bridge.cli.demo_scenario import DEMO_PRODUCT, SLIMBLADE_DESCRIPTOR, demo_motion
-    from bridge.cli.run import run_daemon
     from bridge.hid import fake
 
     backend = fake.FakeHidBackend()
@@ -271,6 +378,15 @@ def _run_in_process(cfg: Any, duration: float, telemetry: Path) -> dict[str, Any
         for r in demo_motion():
             backend.schedule(path, start + r.t, bytes([r.buttons & 3, r.dx & 0xFF, r.dy & 0xFF, 0, 0]))
 
+    return _run_fake(cfg, cfg.input.device, duration, telemetry, backend, play)
+
+
+def _run_fake(
+    cfg: Any, hid: str, duration: float, telemetry: Path, backend: Any, play: Callable[[], None]
+) -> dict[str, Any]:
+    """The daemon in this process on the fake hidraw ``backend``; ``play`` schedules the reports."""
+    from bridge.cli.run import run_daemon
+
     summary_holder: dict[str, Any] = {}
     status = _StatusLine()
     result_file = Path(tempfile.mkdtemp(prefix="bridge-demo-summary-")) / "summary.json"
@@ -281,7 +397,7 @@ def _run_in_process(cfg: Any, duration: float, telemetry: Path) -> dict[str, Any
         watcher.start()
         run_daemon(
             cfg,
-            hid=cfg.input.device,
+            hid=hid,
             duration=duration,
             telemetry=telemetry,
             summary=result_file,
@@ -349,7 +465,7 @@ class _StatusLine:
             self._shown = False
 
 
-def _summary_text(s: dict[str, Any], mode: str) -> str:
+def _summary_text(s: dict[str, Any], mode: str, device: str = "trackball") -> str:
     def ms(key: str) -> str:
         v = s.get(key)
         return "n/a" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.2f} ms"
@@ -366,17 +482,17 @@ def _summary_text(s: dict[str, Any], mode: str) -> str:
             f"bridge demo: {s['ticks']} ticks in {s['duration_s']:.2f} s = {s['rate_hz']:.1f} Hz "
             f"({s['overruns']} overruns, jitter p99 {ms('jitter_p99_ms')})",
             f"  input-to-wire latency: p50 {ms('latency_p50_ms')}, p99 {ms('latency_p99_ms')} "
-            f"over {s['latency_count']} trackball batches",
+            f"over {s['latency_count']} {'trackball' if device == 'trackball' else device} batches",
             f"  worst tracking error {s['worst_tracking_deg']:.2f} deg; "
             f"CPU {100 * s['cpu_share']:.1f}% of a core; "
             f"{s.get('limit_violations', 0)} goals outside the joint limits",
             f"  ended at {where}",
-            f"  servos: firmware-sim dxl, 2 x XL430-W250, 1 Mbit/s, wire timing; trackball: {mode}",
+            f"  servos: firmware-sim dxl, 2 x XL430-W250, 1 Mbit/s, wire timing; {device}: {mode}",
         ]
     )
 
 
-def _plot(telemetry: Path, out: Path) -> None:
+def _plot(telemetry: Path, out: Path, device: str = "trackball", frame: str | None = None) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -397,7 +513,8 @@ def _plot(telemetry: Path, out: Path) -> None:
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best", fontsize=8)
     axes[-1].set_xlabel("time (s)")
-    fig.suptitle("bridge demo: target, commanded and present orientation")
+    what = f" ({device}: rate control)" if device != "trackball" else f" (frame {frame})" if frame else ""
+    fig.suptitle(f"bridge demo{what}: target, commanded and present orientation")
     fig.tight_layout()
     fig.savefig(out, format="png", dpi=100)
     plt.close(fig)

@@ -14,15 +14,17 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-from bridge.config import Config, SocketConfig
+from bridge.config import Config, PresetConfig, SocketConfig
 
 __all__ = [
+    "DEMO_PRESETS",
     "DEMO_PRODUCT",
     "DEMO_VID_PID",
     "SLIMBLADE_DESCRIPTOR",
     "MotionRecord",
     "demo_config",
     "demo_motion",
+    "device_demo_config",
     "motion_jsonl",
 ]
 
@@ -84,4 +86,25 @@ def demo_config(base: Config, port: Path, socket_path: Path) -> Config:
         socket=SocketConfig(enabled=True, path=str(socket_path), mode=base.socket.mode),
         input=dataclasses.replace(base.input, device=DEMO_VID_PID),
         source="bridge demo",
+    )
+
+
+#: The presets a device demo's hat recalls (the game pad's scenario presses the hat up, then right).
+DEMO_PRESETS = {
+    "a": PresetConfig(pan_deg=30.0, tilt_deg=10.0),
+    "b": PresetConfig(pan_deg=-30.0, tilt_deg=20.0),
+}
+
+
+def device_demo_config(base: Config, port: Path, socket_path: Path, device: str, vid_pid: str) -> Config:
+    """The demo's config for a simulated SpaceMouse, game pad or joystick (``device``, firmware-sim's
+    scenario of it, ``vid_pid`` its IDs): its presets a and b, recalled from the hat (up, right); down is
+    home; the device steers by rate whatever ``mapping.mode`` says."""
+    cfg = demo_config(base, port, socket_path)
+    return dataclasses.replace(
+        cfg,
+        input=dataclasses.replace(cfg.input, device=vid_pid),
+        presets={**cfg.presets, **DEMO_PRESETS},
+        hat={**cfg.hat, "up": "recall:a", "right": "recall:b", "down": "home"},
+        source=f"bridge demo --device {device}",
     )

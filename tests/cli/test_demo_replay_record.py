@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import shutil
 import subprocess
 import tempfile
 from pathlib import Path
 
 import pytest
+from firmware_sim.trackball.scenarios import state_at
 
 from bridge.cli import demo as demo_cli
 from bridge.cli import main as bridge_main
@@ -41,6 +43,47 @@ def test_demo_runs_and_cleans_up(fake: bool, tmp_path: Path) -> None:
     # the simulators are gone
     ps = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True, check=True).stdout
     assert not [ln for ln in ps.splitlines() if "firmware-sim dxl" in ln and "bridge-demo-" in ln]
+
+
+def spacemouse_end() -> tuple[float, float]:
+    """Where firmware-sim's SpaceMouse scenario steers a pan-tilt rig (deg): the rates of its report-2
+    deflections (twist: pan' = -90 r(Rz), front: tilt' = +90 r(Rx)), each held until the next."""
+    from firmware_sim.trackball.scenarios import SCENARIOS
+
+    from bridge.control.axes import AxisShaping
+
+    sc = SCENARIOS["spacemouse"]
+    shape = AxisShaping()
+    pan = tilt = 0.0
+    t, step = 0.0, 0.016  # report 2 (rotations) every 16 ms, alternating with report 1
+    while t < sc.duration:
+        axes = {k: round(v * 350) / 350 for k, v in state_at(sc.keyframes, t).axes.items()}
+        pan += -90.0 * shape(axes.get("rz", 0.0)) * step
+        tilt += 90.0 * shape(axes.get("rx", 0.0)) * step
+        t += step
+    return pan, tilt
+
+
+@pytest.mark.parametrize(("device", "fake"), [("spacemouse", False), ("gamepad", True)])
+def test_demo_with_a_spacemouse_or_a_game_pad_steers_by_rate(device: str, fake: bool, tmp_path: Path) -> None:
+    argv = [*BRIDGE, "demo", "--device", device, "--plot", str(tmp_path / "demo.png")]
+    if fake:
+        argv.append("--fake-trackball")
+    proc = subprocess.run(argv, capture_output=True, text=True, timeout=120, check=False)
+    assert proc.returncode == 0, proc.stderr
+    assert f"bridge demo: {device} via" in proc.stderr and "it steers by rate" in proc.stderr
+    mode = "in-process fake" if fake or not shutil.which("umockdev-run") else "umockdev"
+    assert mode in proc.stderr
+    m = re.search(r"ended at pan (-?[0-9.]+) deg, tilt (-?[0-9.]+) deg", proc.stdout)
+    assert m is not None, proc.stdout
+    pan, tilt = float(m.group(1)), float(m.group(2))
+    if device == "gamepad":
+        assert (pan, tilt) == (0.0, 0.0)  # its last act: cross (button 2), home
+    else:
+        want = spacemouse_end()
+        assert want[0] > 2.0 and want[1] < -5.0  # right then more left; down then less up
+        assert pan == pytest.approx(want[0], abs=1.5) and tilt == pytest.approx(want[1], abs=1.5)
+    assert (tmp_path / "demo.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_demo_without_the_simulators_says_how_to_get_them(

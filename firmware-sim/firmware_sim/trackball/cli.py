@@ -4,7 +4,9 @@
 writes an umockdev testbed (see :mod:`firmware_sim.trackball.umockdev_fixture`);
 ``firmware-sim trackball build --scenario spacemouse|gamepad|joystick --out DIR`` writes one for a
 simulated SpaceNavigator, DualShock 4 or change-only joystick playing its scripted motion
-(:mod:`firmware_sim.trackball.scenarios`; ``firmware-sim trackball scenarios`` lists them);
+(:mod:`firmware_sim.trackball.scenarios`; ``firmware-sim trackball scenarios`` lists them, and
+``scenarios --reports NAME`` prints one's device and timed reports as JSON lines, for a reader that plays
+them without umockdev, such as ``bridge demo --device`` on its in-process fake device);
 ``firmware-sim trackball run DIR -- COMMAND ...`` runs COMMAND inside it with ``umockdev-run``, so the real
 hidapi ``hidraw`` module sees the trackball, e.g. ``firmware-sim trackball run DIR -- bridge hid monitor``.
 """
@@ -12,6 +14,7 @@ hidapi ``hidraw`` module sees the trackball, e.g. ``firmware-sim trackball run D
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import shutil
 import subprocess
@@ -78,6 +81,12 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
     b.set_defaults(func=_build)
 
     sc = tsub.add_parser("scenarios", help="list the scenarios of 'build --scenario'")
+    sc.add_argument(
+        "--reports",
+        metavar="NAME",
+        choices=sorted(SCENARIOS),
+        help="print that scenario's device and timed reports as JSON lines instead",
+    )
     sc.set_defaults(func=_scenarios)
 
     r = tsub.add_parser("run", help="run COMMAND inside a testbed with umockdev-run")
@@ -160,6 +169,18 @@ def _build(args: argparse.Namespace) -> int:
 
 
 def _scenarios(args: argparse.Namespace) -> int:
+    if args.reports is not None:
+        sc = SCENARIOS[args.reports]
+        page, usage = sc.collection_usage
+        head = {
+            "name": sc.name, "vendor_id": f"{sc.vendor_id:04x}", "product_id": f"{sc.product_id:04x}",
+            "product": sc.product, "manufacturer": sc.manufacturer, "usage_page": page, "usage": usage,
+            "descriptor": sc.descriptor.hex(), "duration": sc.duration,
+        }  # fmt: skip
+        print(json.dumps(head))
+        for r in sc.reports():
+            print(json.dumps({"t": round(r.t, 6), "data": r.data.hex()}))
+        return 0
     for sc in SCENARIOS.values():
         print(
             f"{sc.name:<11} {sc.vendor_id:04x}:{sc.product_id:04x} {sc.manufacturer} {sc.product}, "

@@ -119,6 +119,25 @@ class Scenario:
     def duration(self) -> float:
         return self.keyframes[-1].t if self.keyframes else 0.0
 
+    @property
+    def collection_usage(self) -> tuple[int, int]:
+        """(usage page, usage) of the descriptor's top-level collection: its first Usage Page and Usage
+        items (one-byte data on these descriptors, as on most)."""
+        d, i = self.descriptor, 0
+        page = usage = None
+        while i < len(d) and (page is None or usage is None):
+            prefix = d[i]
+            size = (0, 1, 2, 4)[prefix & 3]
+            value = int.from_bytes(d[i + 1 : i + 1 + size], "little")
+            if prefix & 0xFC == 0x04 and page is None:
+                page = value
+            elif prefix & 0xFC == 0x08 and usage is None:
+                usage = value
+            i += 1 + size
+        if page is None or usage is None:
+            raise SimInputError(f"scenario {self.name}: no Usage Page and Usage in the descriptor")
+        return page, usage
+
     def with_keyframes(self, keyframes: Sequence[Keyframe]) -> Scenario:
         """The same device with another motion."""
         return dataclasses.replace(self, keyframes=tuple(keyframes))
