@@ -182,3 +182,22 @@ def test_build_scenario_refuses_a_descriptor(tmp_path: Path, capsys: pytest.Capt
         "firmware-sim: error: --scenario brings its own descriptor: drop --descriptor/--report-id\n"
     )
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize(
+    ("name", "usage"), [("spacemouse", (1, 8)), ("gamepad", (1, 5)), ("joystick", (1, 4))]
+)
+def test_scenarios_reports_prints_the_device_and_its_timed_reports(
+    name: str, usage: tuple[int, int], capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``scenarios --reports NAME``: what ``bridge demo --device`` plays on its fake device."""
+    sc = SCENARIOS[name]
+    assert fsim_main(["trackball", "scenarios", "--reports", name]) == 0
+    lines = [json.loads(ln) for ln in capsys.readouterr().out.splitlines()]
+    head, rows = lines[0], lines[1:]
+    assert (head["vendor_id"], head["product_id"]) == (f"{sc.vendor_id:04x}", f"{sc.product_id:04x}")
+    assert (head["usage_page"], head["usage"]) == usage == sc.collection_usage
+    assert bytes.fromhex(head["descriptor"]) == sc.descriptor and head["duration"] == sc.duration
+    assert [(r["t"], bytes.fromhex(r["data"])) for r in rows] == [
+        (round(r.t, 6), r.data) for r in sc.reports()
+    ]
