@@ -138,6 +138,8 @@ CONFIG_CASES = {
     "joint_unknown_key.toml": "joints[0].speed: unknown key",
     "joints_not_array.toml": "joints: expected an array, got 3",
     "mavlink_system_id.toml": "mavlink.system_id: 0 is below the minimum 1",
+    "profile_mapping.toml": "input.profiles[0].mapping.axis_exp: unknown key (did you mean 'axis_expo'?)",
+    "hat_direction.toml": "hat.north: unknown direction (one of up, up-right, right, down-right, down, ",
     "not_utf8.toml": "not UTF-8 text (byte 60)",
     "policy.toml": "policy.shutdown: the string 'explode' is not one of hold, torque_off",
     "preset_key.toml": "presets.a.zoom: unknown key",
