@@ -163,7 +163,7 @@ def test_released_it_brakes_to_rest_and_never_drifts() -> None:
     assert rig.bus.positions == list(target[:2])
     # it braked onto the target instead of coming back: at most 2e-3 rad (the follower's own overshoot
     # with steps of uneven length, reports between ticks: a goto overshoots by 1.5e-3 rad so); a stop
-    # at the command instead would have swung back the braking distance, 2.3 deg here
+    # at the command instead would have swung back the braking distance, about 2 deg here
     pan = [k.state.command[0] for k in after]
     assert pan[-1] - min(pan) <= 2e-3
 
