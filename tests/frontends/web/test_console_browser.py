@@ -24,10 +24,10 @@ import pytest
 from bridge.config import Config
 from bridge.control.events import Motion, Pointer, Present
 from bridge.control.kinematics import project, quat_from_joints
+from bridge.control.mappings import turn
 from bridge.control.params import Params, params_from_config
 from bridge.control.step import initial_state, step
 from bridge.rotation.balls import arcball, camera_delta, project_sphere, trackball, viewport_to_ball
-from bridge.rotation.quaternion import multiply, normalize
 from tests.frontends.web.conftest import (
     TICK_DEG,
     Rig,
@@ -107,10 +107,12 @@ def rad(j: dict[str, float]) -> tuple[float, float, float]:
 def core_arcball(
     target: dict[str, float], b0: tuple[float, float], b1: tuple[float, float]
 ) -> tuple[float, float]:
-    """The rotation core's answer: ``q = q_down * camera_delta(arcball(P(b0), P(b1)))``, on the gimbal."""
+    """The rotation core's answer: ``d = camera_delta(arcball(P(b0), P(b1)))`` turning ``q_down`` in the
+    rig's frame (``q_down * d`` in the eye frame; on this pan-tilt rig the default is the level frame:
+    ``mappings.turn``), on the gimbal."""
     t0 = rad(target)
-    q = normalize(
-        multiply(quat_from_joints(t0), camera_delta(arcball(project_sphere(*b0), project_sphere(*b1))))
+    q = turn(
+        quat_from_joints(t0), camera_delta(arcball(project_sphere(*b0), project_sphere(*b1))), PARAMS.frame
     )
     j, _ = project(q, PARAMS.limits, t0)
     return math.degrees(j[0]), math.degrees(j[1])
@@ -124,7 +126,7 @@ def core_trackball(
     prev = b0
     for b in moves:
         d = camera_delta(trackball(project_sphere(*prev), project_sphere(*b)))
-        j, _ = project(normalize(multiply(quat_from_joints(j), d)), PARAMS.limits, j)
+        j, _ = project(turn(quat_from_joints(j), d, PARAMS.frame), PARAMS.limits, j)
         prev = b
     return math.degrees(j[0]), math.degrees(j[1])
 
