@@ -162,3 +162,15 @@ def test_the_params_of_each_device_are_made_once_and_travel_to_the_loop() -> Non
     again = pickle.loads(pickle.dumps(p))  # the preparer computes params in its process
     assert again.for_device(ds4).mapping == got.mapping
     assert params_from_config(Config()).for_device(ds4) is not None
+
+
+def test_a_devices_params_keep_what_the_loop_changed_for_a_while() -> None:
+    """A replay's approach runs on params with a lower max_speed: a device's profile changes only the
+    mapping and the buttons of them."""
+    import dataclasses
+
+    p = params_from_config(parse_config(PROFILES, "p.toml"))
+    slow = dataclasses.replace(p, max_speed=0.1)
+    got = slow.for_device(InputDevice(0x054C, 0x05C4, 1, 5))
+    assert got.max_speed == 0.1 and got.mapping.rate_max == pytest.approx(math.radians(45.0))
+    assert got.buttons[2] == ("hold", "") and got.limits == p.limits and got.home == p.home

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -87,7 +88,12 @@ class Params:
         got = self._per_device.get(key)
         if got is None:
             if any(p.device_match.matches(*key) for p in cfg.input.profiles):
-                got = params_from_config(cfg.for_device(*key), profiles=False)
+                # a profile changes the mapping and the buttons only: the rest stays this Params' own
+                # (a replay's approach has its own max_speed, for one)
+                dev = params_from_config(cfg.for_device(*key), profiles=False)
+                got = dataclasses.replace(
+                    self, mapping=dev.mapping, buttons=dev.buttons, profiles_config=None
+                )
             else:
                 got = self
             self._per_device[key] = got

@@ -75,7 +75,7 @@ def test_level_a_horizontal_drag_pans_about_world_up_and_keeps_the_tilt(
     assert tilt == pytest.approx(start[1], abs=1e-12)
 
 
-@given(start=starts, y=st.floats(-0.3, 0.3))
+@given(start=st.tuples(st.floats(-1.5, 1.5), st.floats(-0.8, 0.8)), y=st.floats(-0.3, 0.3))
 def test_level_a_vertical_drag_tilts_about_the_camera_right_axis_and_keeps_the_pan(
     start: tuple[float, float], y: float
 ) -> None:
