@@ -92,7 +92,7 @@ def test_level_is_the_yaw_and_pitch_parts_of_the_same_arcball_rotation(
     d = camera_delta(arcball(project_sphere(*p0), project_sphere(*p1)))
     yaw, pitch = level_parts(d)
     # the parts are the rotation vector's components: together no longer than the arcball's angle
-    angle = 2.0 * math.acos(min(1.0, abs(d[0])))
+    angle = 2.0 * math.atan2(math.hypot(d[1], d[2], d[3]), abs(d[0]))
     assert math.hypot(yaw, pitch) <= angle + 1e-12
     q = turn(quat_from_joints((*start, 0.0)), d, "level")
     pan, tilt = pan_tilt_from_quat(q)
@@ -113,7 +113,7 @@ def test_eye_is_the_lectures_arcball(
 @settings(max_examples=40)
 @given(
     frame=st.sampled_from(["level", "eye"]),
-    start=starts,
+    start=st.tuples(st.floats(-1.5, 1.5), st.floats(-0.7, 1.1)),  # clear of the limits (a limit re-anchors)
     a=st.tuples(st.integers(-60, 60), st.integers(-60, 60)),
     b=st.tuples(st.integers(-60, 60), st.integers(-60, 60)),
 )
