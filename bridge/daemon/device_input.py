@@ -20,9 +20,10 @@ the rule for every device. What this module reports is facts, the step's rule (`
 - ``t_report``: the read time of the last report; ``t``: when the event was made;
 - ``streams``: the device keeps reporting while held still. A multi-axis controller does (3Dconnexion's
   send their axis reports every 8 ms while the cap is off centre), and so does any device once it has
-  sent a report identical to its previous one of the same ID (a device that reports only on change never
-  does): from then on, for that VID:PID, its silence while deflected is a fault, caught
-  ``axis_timeout_s`` after its last report.
+  sent a report identical to its previous one of the same ID in every axis, the hat and the buttons (a
+  device that reports only on change never does; the bytes are not compared: a DualShock 4's carry a
+  frame counter and motion sensors): from then on, for that VID:PID, its silence while deflected is a
+  fault, caught ``axis_timeout_s`` after its last report.
 - While a device is connected and deflected, and no report came for :data:`REASSERT_S`, the reader
   re-asserts the state (:meth:`DeviceEvents.reassert`: the same deflections, a new ``t``). That holds a
   change-only device's rates while it is held still, and stops them within ``axis_timeout_s`` should the
