@@ -256,9 +256,14 @@ def test_the_reader_reasserts_a_silent_deflected_device_and_says_whether_it_stre
     assert len(again) >= 15 and all(e.t_report == T0 + 0.1 and not e.streams for e in again)
     gaps = [b.t - a.t for a, b in itertools.pairwise(defl)]
     assert max(gaps) <= 0.025  # every 20 ms (and the step's 5 ms wait)
-    # a game pad is seen to stream at its second identical report
+    # a game pad is seen to stream at its second report that reads the same, though its bytes differ
+    # (a DS4's byte 7 carries a frame counter above its buttons, and gyro/accel data follow)
     pad = make_rig(DS4)
-    pad.every(0.1, 0.2, 0.004, ds4(x=255))
+    for i in range(26):
+        r = bytearray(ds4(x=255))
+        r[7] |= (i % 64) << 2
+        r[13] = i  # motion sensor bytes
+        pad.at(0.1 + 0.004 * i, bytes(r))
     seen = deflections_put(pad)
     pad.run_to(0.3)
     assert not seen[0].streams and all(e.streams for e in seen[1:])
