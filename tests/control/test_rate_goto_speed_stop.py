@@ -17,8 +17,8 @@ def test_a_rate_moves_the_target_at_the_rate_until_the_deadman() -> None:
     d = Driver(params())
     d.send(Rate((math.radians(20.0), math.radians(-10.0), 0.0), until=d.t + 0.005 + 0.5))
     d.idle(0.25)
-    # the event's own step (0.005 s) and 50 more: 0.255 s of turning, exactly
-    assert d.target_deg == pytest.approx((20.0 * 0.255, -10.0 * 0.255), abs=1e-9)
+    # from the moment it was set (the step that took it), 50 steps: 0.25 s of turning, exactly
+    assert d.target_deg == pytest.approx((20.0 * 0.25, -10.0 * 0.25), abs=1e-9)
     d.idle(0.3)  # past the deadman: stopped where it was
     assert d.s.rate == (0.0, 0.0, 0.0)
     stopped = d.s.target
@@ -47,15 +47,27 @@ def test_a_rate_holds_at_the_limit_and_reverses_at_once() -> None:
 
 
 def test_a_rate_of_zero_and_stop_stop_where_it_is() -> None:
+    # a stop holds where the command was (and comes back to it after braking); a rate's end brakes to
+    # rest where the camera can stop, without going past it and back
     for ending in (Rate((0.0, 0.0, 0.0), until=1e9), Stop()):
         d = Driver(params())
         d.send(Rate((math.radians(60.0), 0.0, 0.0), until=d.t + 10.0))
         d.idle(0.5)
         before = d.s.command
         d.send(ending)
-        assert d.s.rate == (0.0, 0.0, 0.0) and d.s.target == before  # the target: where it was
-        d.idle(1.0)  # the command brakes within the acceleration bound and comes to rest there
-        assert d.s.velocity == (0.0, 0.0, 0.0) and d.s.command == before
+        assert d.s.rate == (0.0, 0.0, 0.0)
+        rest = d.s.target
+        if isinstance(ending, Stop):
+            assert rest == before
+        else:
+            assert before[0] < rest[0] < before[0] + math.radians(2.0)  # the braking distance ahead
+        furthest = d.s.command[0]
+        for _ in range(200):  # the command brakes within the acceleration bound and comes to rest
+            d.send()
+            furthest = max(furthest, d.s.command[0])
+        assert d.s.velocity == (0.0, 0.0, 0.0) and d.s.command == rest
+        if not isinstance(ending, Stop):
+            assert furthest <= rest[0] + 2e-3  # (the follower's own overshoot when the step lands)
 
 
 def test_any_other_target_ends_a_rate() -> None:
