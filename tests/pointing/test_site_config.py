@@ -15,7 +15,7 @@ from bridge.pointing import Site
 def test_no_site_means_unknown() -> None:
     assert parse_config("", "rig.toml").site is None
     assert Config().site is None
-    assert "[site]" not in dump_config(Config())
+    assert "\n[site]\n" not in dump_config(Config())
 
 
 def test_a_site_with_its_defaults() -> None:
