@@ -11,7 +11,9 @@ from __future__ import annotations
 import argparse
 import contextlib
 import logging
+import logging.handlers
 import os
+import queue
 import sys
 from collections.abc import Sequence
 
@@ -39,18 +41,32 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _configure_logging(verbosity: int) -> None:
+def _configure_logging(verbosity: int) -> logging.handlers.QueueListener | None:
+    """Log lines on stderr, written by a thread of their own: the thread that logs (the daemon's loop
+    among them) only formats the line and queues it, and never waits on a full pipe to a slow reader.
+    ``None`` where logging is set up already (an in-process caller, pytest)."""
     level = logging.WARNING if verbosity <= 0 else logging.INFO if verbosity == 1 else logging.DEBUG
-    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
+    root = logging.getLogger()
+    if root.handlers:
+        return None
+    out = logging.StreamHandler(sys.stderr)
+    out.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
+    lines: queue.SimpleQueue[logging.LogRecord] = queue.SimpleQueue()
+    listener = logging.handlers.QueueListener(lines, out)
+    listener.start()
+    root.addHandler(logging.handlers.QueueHandler(lines))
+    root.setLevel(level)
+    return listener
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    _configure_logging(args.verbose)
+    listener = _configure_logging(args.verbose)
     try:
         code: int = args.func(args)
     except BridgeError as exc:  # the one handler: the error's class carries the exit code (2 or 1)
+        _flush_log(listener)
         print(f"bridge: error: {exc}", file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:
@@ -60,9 +76,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 141
+    finally:
+        _flush_log(listener)
     if argv is None and getattr(args, "fast_exit", False):
         _fast_exit(code)
     return code
+
+
+def _flush_log(listener: logging.handlers.QueueListener | None) -> None:
+    """Write out every queued log line (the listener stops; later lines are written directly)."""
+    if listener is None or listener._thread is None:
+        return
+    listener.stop()
+    root = logging.getLogger()
+    for h in list(root.handlers):
+        if isinstance(h, logging.handlers.QueueHandler):
+            root.removeHandler(h)
+            root.addHandler(listener.handlers[0])
 
 
 def _fast_exit(code: int) -> None:

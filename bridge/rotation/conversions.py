@@ -517,11 +517,20 @@ def to_rotvec(q: Array | QuatIn) -> Vec3 | Array:
             return (0.0, 0.0, 0.0)
         cw, cx, cy, cz = canonical((w, x, y, z))
         angle = 2.0 * _atan2(r, cw)
-        return (angle * (cx / r), angle * (cy / r), angle * (cz / r))
+        v = (angle * (cx / r), angle * (cy / r), angle * (cz / r))
+        n = math.hypot(*v)
+        if n > math.pi:  # a half turn whose axis rounded to a length of 1 + 1 ulp: back onto the bound
+            k = math.pi / n
+            v = (v[0] * k, v[1] * k, v[2] * k)
+        return v
     Q = _canonical_nonzero(as_quats(q))
     V = Q[..., 1:]
     R = norm3(V)
     nz = R > 0.0
     U = V / np.where(nz, R, 1.0)[..., None]
     result: Array = (2.0 * np.arctan2(R, Q[..., 0]))[..., None] * U
+    N = norm3(result)
+    over = math.pi < N
+    if np.any(over):
+        result = result * np.where(over, math.pi / np.where(over, N, 1.0), 1.0)[..., None]
     return result

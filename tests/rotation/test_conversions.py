@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
@@ -341,6 +341,7 @@ def test_rodrigues_equals_matrix_of_axis_angle(axis: qt.Vec3, angle: float) -> N
 
 
 @SETTINGS
+@example(q=(0.0, 0.7421087397429074, 0.7421087397429074, 0.08212531864923783))  # |axis| = 1 + 1 ulp
 @given(quats)
 def test_rotvec_round_trip(q: qt.Quat) -> None:
     rv = cv.to_rotvec(q)
