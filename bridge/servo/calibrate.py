@@ -159,7 +159,12 @@ def _seek(
 def move_to(
     link: DxlLink, sid: int, table: ModelTable, goal: int, clock: Clock, timeout_s: float = 30.0
 ) -> int:
-    """Goal Position ``goal``, then wait until the shaft is there (or stops short); the present tick."""
+    """Goal Position ``goal``, then wait until the shaft is there and the servo's profile over (or the
+    shaft stops short); the present tick.
+
+    A shaft still for :data:`STILL_S` has stopped short only once the servo's own profile is over
+    (Moving Status bit 1, "Profile Ongoing", clear where the model has it): a shaft held at a stop
+    while the profile runs back out of it is still on its way."""
     t = table.item
     link.write_item(sid, t("Goal Position"), goal)
     deadline = clock.monotonic() + timeout_s
@@ -168,13 +173,21 @@ def move_to(
     while clock.monotonic() < deadline:
         clock.sleep(POLL_S)
         p = link.read_item(sid, t("Present Position"))
-        if abs(p - goal) <= 2:
+        if abs(p - goal) <= 2 and not _profile_ongoing(link, sid, table):
             return p
         if abs(p - last) >= STILL_TICKS:
             last, still_since = p, clock.monotonic()
         elif clock.monotonic() - still_since >= STILL_S:
-            return p
+            if not _profile_ongoing(link, sid, table):
+                return p
+            still_since = clock.monotonic()
     return link.read_item(sid, t("Present Position"))
+
+
+def _profile_ongoing(link: DxlLink, sid: int, table: ModelTable) -> bool:
+    if not table.has("Moving Status"):
+        return False
+    return bool(link.read_item(sid, table.item("Moving Status")) & 0x02)
 
 
 def find_stops(
