@@ -18,6 +18,7 @@ import sys
 from collections.abc import Sequence
 
 from bridge import __version__
+from bridge.cli._say import say
 from bridge.errors import BridgeError
 
 from . import calibrate, ctl, demo, devices, hid, operate, record, replay, run, scan, servo
@@ -67,7 +68,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         code: int = args.func(args)
     except BridgeError as exc:  # the one handler: the error's class carries the exit code (2 or 1)
         _flush_log(listener)
-        print(f"bridge: error: {exc}", file=sys.stderr)
+        say(f"bridge: error: {exc}")
         return exc.exit_code
     except KeyboardInterrupt:
         return 130

@@ -15,10 +15,10 @@ from __future__ import annotations
 import argparse
 import contextlib
 import dataclasses
-import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from bridge.cli._say import say
 from bridge.errors import InputError
 
 if TYPE_CHECKING:
@@ -95,11 +95,9 @@ def service(args: argparse.Namespace, cfg: Config) -> FrontEnd | None:
         server.start()  # LinkError is a DeviceError: exit 1
         stack.callback(server.close)
         signed = ", signed" if key is not None else ""
-        print(
+        say(
             f"bridge run: MAVLink gimbal (system {mcfg.system_id}, component {mcfg.component_id}{signed}) "
-            f"on {server.where}",
-            file=sys.stderr,
-            flush=True,
+            f"on {server.where}"
         )
 
     return start

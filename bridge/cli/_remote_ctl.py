@@ -16,6 +16,7 @@ import sys
 from collections.abc import Callable
 from typing import Any
 
+from bridge.cli._say import say
 from bridge.errors import DeviceError, InputError
 
 from ._remote import add_zenoh_args, client_name, fleet_key, remote_config
@@ -79,7 +80,7 @@ def run_remote(
         print(json.dumps({"rig": rig, **reply} if fleet else reply, indent=indent))
     if errors:
         for e in errors[:-1]:
-            print(f"bridge: error: {e}", file=sys.stderr)
+            say(f"bridge: error: {e}")
         raise InputError(errors[-1])
     return 0
 

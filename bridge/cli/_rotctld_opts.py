@@ -14,9 +14,9 @@ import argparse
 import contextlib
 import dataclasses
 import math
-import sys
 from typing import TYPE_CHECKING, Any
 
+from bridge.cli._say import say
 from bridge.config import parse_allow, parse_bind
 from bridge.errors import InputError
 
@@ -76,6 +76,6 @@ def service(args: argparse.Namespace, cfg: Config) -> FrontEnd | None:
         stack.callback(server.close)
         bound_host, bound_port = server.address
         shown = f"[{bound_host}]" if ":" in bound_host else bound_host
-        print(f"bridge run: rotctld on tcp {shown}:{bound_port}", file=sys.stderr, flush=True)
+        say(f"bridge run: rotctld on tcp {shown}:{bound_port}")
 
     return start

@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import sys
 from typing import TYPE_CHECKING
 
+from bridge.cli._say import say
 from bridge.config import parse_bind
 from bridge.errors import InputError
 
@@ -74,6 +74,6 @@ def service(args: argparse.Namespace, cfg: Config) -> FrontEnd | None:
         )
         console.start()  # WebConsoleError is a DeviceError: exit 1
         stack.callback(console.close)
-        print(f"bridge run: web console at {console.url}", file=sys.stderr, flush=True)
+        say(f"bridge run: web console at {console.url}")
 
     return start

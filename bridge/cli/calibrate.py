@@ -27,6 +27,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from bridge.cli._say import say
 from bridge.errors import DeviceError, InputError
 
 from ._one_line import add_parser
@@ -81,7 +82,7 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
 
 
 def _say(text: str) -> None:
-    print(f"bridge calibrate: {text}", file=sys.stderr, flush=True)
+    say(f"bridge calibrate: {text}")
 
 
 def _config_text(args: argparse.Namespace, cfg: Any) -> tuple[str, str]:

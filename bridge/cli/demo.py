@@ -41,6 +41,7 @@ from pathlib import Path
 from types import FrameType
 from typing import IO, Any
 
+from bridge.cli._say import say
 from bridge.errors import DeviceError, InputError
 
 from ._one_line import add_parser
@@ -206,17 +207,17 @@ def _run(args: argparse.Namespace) -> int:
             duration = DEFAULT_DURATION_S if args.duration is None else args.duration
             if umockdev is not None:
                 mode = "umockdev: the real hidapi hidraw backend reads a simulated SlimBlade-layout trackball"
-                print(f"bridge demo: trackball via {mode}", file=sys.stderr)
+                say(f"bridge demo: trackball via {mode}")
                 summary = _run_under_umockdev(fsim, tmp, config_file, duration, tmp / "telemetry.csv", stack)
             else:
                 mode = "the in-process fake hidraw device (umockdev-run is not installed)"
-                print(f"bridge demo: trackball via {mode}", file=sys.stderr)
+                say(f"bridge demo: trackball via {mode}")
                 summary = _run_in_process(cfg, duration, tmp / "telemetry.csv")
         print(_summary_text(summary, mode, args.device))
         if plot_path is not None:
             with atomic_output(plot_path, "--plot", suffix=".png") as tmp_plot:
                 _plot(tmp / "telemetry.csv", tmp_plot, args.device, args.frame)
-            print(f"bridge demo: plot written to {args.plot}", file=sys.stderr)
+            say(f"bridge demo: plot written to {args.plot}")
     return 0
 
 
@@ -258,7 +259,7 @@ def _run_device(
     telemetry = tmp / "telemetry.csv"
     if umockdev is not None:
         mode = f"umockdev: the real hidapi hidraw backend reads {what}"
-        print(f"bridge demo: {args.device} via {mode}; it steers by rate", file=sys.stderr)
+        say(f"bridge demo: {args.device} via {mode}; it steers by rate")
         testbed = tmp / "device"
         build = subprocess.run(
             [fsim, "trackball", "build", "--scenario", args.device, "--start-delay-ms", "2000",
@@ -271,7 +272,7 @@ def _run_device(
             fsim, tmp, testbed, config_file, vid_pid, duration, telemetry, stack
         ), mode
     mode = f"the in-process fake hidraw device playing {what} (--fake-trackball, or no umockdev-run)"
-    print(f"bridge demo: {args.device} via {mode}; it steers by rate", file=sys.stderr)
+    say(f"bridge demo: {args.device} via {mode}; it steers by rate")
     from bridge.hid import fake
 
     backend = fake.FakeHidBackend()

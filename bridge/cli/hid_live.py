@@ -17,6 +17,8 @@ import sys
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any
 
+from bridge.cli._say import say
+
 from ._one_line import add_parser
 
 if TYPE_CHECKING:
@@ -74,11 +76,11 @@ def _open_source(args: argparse.Namespace, keep_raw: bool) -> HidrawSource | Non
     try:
         src.open()
     except HidSourceError as exc:
-        print(f"bridge: error: {exc}", file=sys.stderr)
+        say(f"bridge: error: {exc}")
         return None
     assert src.device is not None
     kind = f" ({src.kind}: {' '.join(src.axis_layout.axis_names)})" if src.axis_layout is not None else ""
-    print(f"reading {src.device.describe()}{kind} (Ctrl-C to stop)", file=sys.stderr)
+    say(f"reading {src.device.describe()}{kind} (Ctrl-C to stop)")
     return src
 
 
@@ -244,7 +246,7 @@ def _record(args: argparse.Namespace) -> int:
             fh.flush()
             return n
 
-        stack.callback(lambda: print(f"recorded {written} reports to {args.out}", file=sys.stderr))
+        stack.callback(lambda: say(f"recorded {written} reports to {args.out}"))
         fh.write(
             recorder_header(src.descriptor, name, dev.linux_bus, dev.vendor_id, dev.product_id, dev.path_str)
         )

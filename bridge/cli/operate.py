@@ -27,6 +27,8 @@ from collections.abc import Iterator
 from types import FrameType
 from typing import TYPE_CHECKING, Any
 
+from bridge.cli._say import say
+
 from ._one_line import add_parser
 from ._remote import add_zenoh_args, client_name, fleet_key, remote_config
 from ._rig import positive_float
@@ -130,9 +132,9 @@ def _run(args: argparse.Namespace) -> int:
         stack.callback(status.stop)
         with _stop_on_signals(stop) as signals:
             if steer:
-                print(f"bridge operate: steering {', '.join(steer)} as {client}", file=sys.stderr)
+                say(f"bridge operate: steering {', '.join(steer)} as {client}")
             if watch:
-                print(f"bridge operate: watching {', '.join(watch)}", file=sys.stderr)
+                say(f"bridge operate: watching {', '.join(watch)}")
             run_operator(
                 op,
                 source,

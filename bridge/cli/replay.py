@@ -30,6 +30,7 @@ import sys
 from pathlib import Path
 from typing import IO, Any
 
+from bridge.cli._say import say
 from bridge.errors import InputError
 
 from ._one_line import add_parser
@@ -294,9 +295,7 @@ def _live(args: argparse.Namespace) -> int:
         return 130 if daemon.stop_reason == "SIGINT" else 0
     if not replay.arrived:
         timeout = cfg.motion.arrival_timeout_s
-        print(
-            f"bridge replay: warning: the servos did not report arrival within {timeout:g} s", file=sys.stderr
-        )
+        say(f"bridge replay: warning: the servos did not report arrival within {timeout:g} s")
     return 0
 
 

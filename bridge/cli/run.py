@@ -20,6 +20,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from bridge.cli._say import say
+
 from . import _mavlink_opts, _remote_opts, _rotctld_opts, _visca_opts, _web_opts
 from ._one_line import add_parser
 from ._paths import atomic_output, check_output_path
@@ -233,7 +235,7 @@ def run_daemon(
         daemon = parts.daemon
         status = parts.enter_realtime()  # this thread runs the loop
         if status.warning():
-            print(f"bridge run: warning: {status.warning()}", file=sys.stderr, flush=True)
+            say(f"bridge run: warning: {status.warning()}")
         if writer is not None:
             writer.t0 = parts.clock.monotonic()  # the telemetry's times count from here
         log.info("steering (%s)", cfg.source)
@@ -241,9 +243,7 @@ def run_daemon(
             on_start()
         if teach:
             daemon.teach()
-            print(
-                "bridge record: teach mode: move the rig by hand (Ctrl-C ends)", file=sys.stderr, flush=True
-            )
+            say("bridge record: teach mode: move the rig by hand (Ctrl-C ends)")
             try:
                 result = daemon.run(duration, shutdown=False)
             finally:

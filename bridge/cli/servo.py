@@ -21,10 +21,10 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import sys
 import time
 from typing import TYPE_CHECKING, Any
 
+from bridge.cli._say import say
 from bridge.errors import DeviceError, InputError
 
 from ._one_line import add_parser
@@ -249,7 +249,7 @@ def _torque_off_for_eeprom(args: argparse.Namespace, link: DxlLink, table: Model
             f"ID {args.id}: {what} is in the EEPROM area and torque is on; --force switches torque off for it"
         )
     link.write_item(args.id, torque, 0)
-    print(f"ID {args.id}: torque switched off for the EEPROM write (--force); it stays off", file=sys.stderr)
+    say(f"ID {args.id}: torque switched off for the EEPROM write (--force); it stays off")
 
 
 def _set(args: argparse.Namespace, link: DxlLink, table: ModelTable) -> int:
@@ -382,5 +382,5 @@ def _set_baud(args: argparse.Namespace, cfg: Config, link: DxlLink, table: Model
         raise DeviceError(f"ID {sid}: {old_baud} -> {new_baud} bit/s: no answer at {new_baud} bit/s")
     print(f"ID {sid}: {old_baud} -> {new_baud} bit/s: verified (answers at {new_baud} bit/s)")
     if args.baud is None and cfg.bus.baud != new_baud:  # (with --baud the file's value is not in cfg)
-        print(f"note: bus.baud in {cfg.source} is {cfg.bus.baud}", file=sys.stderr)
+        say(f"note: bus.baud in {cfg.source} is {cfg.bus.baud}")
     return 0
