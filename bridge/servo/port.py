@@ -51,6 +51,8 @@ def _reason(exc: BaseException) -> str:
     if isinstance(exc, termios.error) and len(exc.args) >= 2:
         return str(exc.args[1])
     text = (exc.strerror if isinstance(exc, OSError) else None) or str(exc)
+    if "exclusively lock" in text:  # pyserial: "Could not exclusively lock port /dev/x: [Errno 11] ..."
+        return "in use by another program (it holds the port's lock)"
     # pyserial: "could not open port /dev/x: [Errno 2] No such file or directory: '/dev/x'"
     if "[Errno" in text and "] " in text:
         text = text.split("] ", 1)[1].split(": '", 1)[0]
@@ -72,8 +74,11 @@ class BusPort(dynamixel_sdk.PortHandler):  # type: ignore[misc]  # the SDK ships
         usb_latency_s: float = 0.001,
         return_delay_s: float = MAX_RETURN_DELAY_S,
         slack_s: float = DEFAULT_SLACK_S,
+        exclusive: bool = True,
     ) -> None:
         super().__init__(port_name)
+        #: take the port's lock (flock) at open: a second program on the bus is refused
+        self.exclusive = exclusive
         self.baudrate = baud
         self.usb_latency_s = usb_latency_s
         self.return_delay_s = return_delay_s
@@ -95,7 +100,11 @@ class BusPort(dynamixel_sdk.PortHandler):  # type: ignore[misc]  # the SDK ships
         if self.ser is not None:
             self.close()
         try:
-            ser = serial.serial_for_url(self.port_name, baudrate=self.baudrate, timeout=0)
+            # exclusive: an flock on the port, so a second program on the same bus (another daemon,
+            # ``bridge scan`` while one runs) is refused rather than mixing its packets into ours
+            ser = serial.serial_for_url(
+                self.port_name, baudrate=self.baudrate, timeout=0, exclusive=self.exclusive or None
+            )
         except (ValueError, *_IO_ERRORS) as exc:
             raise ServoBusError(f"{self.port_name}: cannot open: {_reason(exc)}") from None
         self.ser = ser

@@ -276,7 +276,7 @@ def test_services_start_before_the_watchdog_is_armed(tmp_path: Path, sim: Sim, s
     assert proc.returncode == 0, proc.stderr
     assert "Bus Watchdog tripped" not in proc.stderr
     bus = json.loads(summary.read_text())["bus"]
-    assert (bus["watchdog_trips"], bus["setups"]) == (0, 1)
+    assert (bus["watchdog_trips"], bus["setups"]) == (0, 1), proc.stderr
 
 
 def test_sighup_takes_the_safe_parameters_without_stopping(tmp_path: Path, sim: Sim) -> None:

@@ -406,8 +406,7 @@ def test_the_simulator_killed_and_restarted_on_the_same_path(tmp_path: Path) -> 
     b = start_bridge(tmp_path, write_config(tmp_path, first))
     try:
         moving(b, 120.0, 20.0)
-        first.proc.kill()  # SIGKILL: the pty hangs up, a stale link stays at the path
-        first.proc.wait(10)
+        first.kill()  # SIGKILL: the pty hangs up, a stale link stays at the path
         t_gone = time.monotonic()
         b.wait_record(lambda r: r.raw["bus"] == "down", "bus down", after=t_gone)
         time.sleep(max(0.0, t_gone + 2.0 - time.monotonic()))  # the outage: 2 s

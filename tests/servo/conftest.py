@@ -39,6 +39,18 @@ class Sim:
         assert reply["ok"], reply
         return reply
 
+    def kill(self) -> None:
+        """SIGKILL: the pty hangs up and a stale link stays at the path. The link is then pointed at a
+        device name no pty can get (``/dev/pts/N.gone``): the kernel hands the freed pty number to the
+        next simulator started, and a daemon reconnecting through the stale link would reach another
+        test's servos (in a parallel run, it did)."""
+        self.proc.kill()
+        self.proc.wait(10)
+        stale = self.path.with_name(f".{self.path.name}.stale")
+        stale.unlink(missing_ok=True)
+        stale.symlink_to(f"{self.device}.gone")
+        stale.replace(self.path)
+
     def stop(self) -> None:
         if self.proc.poll() is None:
             self.proc.terminate()
@@ -120,7 +132,8 @@ class Probe:
         from bridge.servo.link import DxlLink
         from bridge.servo.port import BusPort
 
-        self.port = BusPort(str(sim.path), baud, usb_latency_s=0.01)
+        # a test's probe, beside the bus under test: it does not take the port's lock
+        self.port = BusPort(str(sim.path), baud, usb_latency_s=0.01, exclusive=False)
         self.port.open()
         self.link = DxlLink(self.port, protocol)
 

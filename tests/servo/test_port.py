@@ -95,6 +95,23 @@ def test_unopenable_port_is_one_line() -> None:
     assert str(exc.value) == "/nonexistent/dxl: cannot open: No such file or directory"
 
 
+def test_a_second_program_on_the_same_bus_is_refused_until_the_first_lets_go(start_sim: SimFactory) -> None:
+    sim = start_sim()
+    first = BusPort(str(sim.path), 1_000_000, usb_latency_s=0.01)
+    first.open()
+    second = BusPort(str(sim.path), 1_000_000, usb_latency_s=0.01)
+    with pytest.raises(ServoBusError) as exc:
+        second.open()
+    assert str(exc.value) == (
+        f"{sim.path}: cannot open: in use by another program (it holds the port's lock)"
+    )
+    assert DxlLink(first, 2).ping(1) == 1060  # the first one's traffic untouched
+    first.close()
+    second.open()
+    assert DxlLink(second, 2).ping(1) == 1060
+    second.close()
+
+
 def test_io_error_resets_the_sdks_port_state(start_sim: SimFactory) -> None:
     """The stock PortHandler stays "busy" for ever after an I/O error; ours raises and recovers."""
     sim = start_sim()
