@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -11,6 +12,28 @@ import pytest
 from hypothesis import settings
 
 from tests.servo.conftest import Sim, launch
+
+
+def _bytecode_outside_the_tree() -> None:
+    """The suite starts a few hundred Python processes (the CLI, the simulators). With
+    ``PYTHONDONTWRITEBYTECODE`` set (a machine that keeps ``__pycache__`` out of its trees) each one
+    compiles every module it imports again: about 0.3 s apiece, 30 s of a run. The tests keep the
+    bytecode in a cache outside the tree instead (``PYTHONPYCACHEPREFIX``), which the workers and every
+    process they start inherit; nothing is written into the tree either way."""
+    if not os.environ.get("PYTHONDONTWRITEBYTECODE") or os.environ.get("PYTHONPYCACHEPREFIX"):
+        return
+    cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "bridge-tests" / "pycache"
+    try:
+        cache.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return  # no writable cache: compile as before
+    del os.environ["PYTHONDONTWRITEBYTECODE"]
+    os.environ["PYTHONPYCACHEPREFIX"] = str(cache)
+    sys.pycache_prefix = str(cache)
+    sys.dont_write_bytecode = False
+
+
+_bytecode_outside_the_tree()
 
 # Property tests: no per-example deadline (the machines are shared and noisy). Under CI the examples are
 # derandomized, so a CI run is reproducible; locally each run explores new examples.
