@@ -26,8 +26,14 @@ per cycle, RDT 0) reached. Failed cycles (a read that got no or a bad reply) are
 Before the cycles, once: a ping to a silent ID and a broadcast ping (two servos), stock SDK against the
 bus's port handler, wall time and CPU each.
 
+``--load N`` starts N busy loops (``python3 -c 'while 1: pass'``) beside the run and puts the simulator
+at SCHED_FIFO 60 (it stands in for hardware; root only); ``--priority P`` runs the benchmark's thread at
+SCHED_FIFO P with its memory locked, as ``bridge run --realtime P`` runs the loop (refused: plain, with a
+note).
+
     uv run python bench/bench_servo_bus.py [--rounds 10] [--cycles 1000]
                                            [--scenario all|wire1m|nowire1m|wire4m]
+                                           [--load 2] [--priority 50]
 """
 
 from __future__ import annotations
@@ -75,10 +81,15 @@ class Result:
 class Sim:
     """``firmware-sim dxl`` in its own process, ready when its ``ready`` line is read."""
 
+    #: the simulator at SCHED_FIFO 60 (set by ``--load`` when root): it stands in for hardware
+    fifo = False
+
     def __init__(self, path: Path, baud: int, wire_timing: bool) -> None:
         args = [COMMAND, "dxl", "--ids", "1,2", "--baud", str(baud), "--link", str(path), "--seed", "1"]
         if wire_timing:
             args.append("--wire-timing")
+        if self.fifo:
+            args = ["chrt", "-f", "60", *args]
         self.proc = subprocess.Popen(args, stdout=subprocess.PIPE, text=True)
         assert self.proc.stdout is not None
         ready, _, _ = select.select([self.proc.stdout], [], [], 30.0)
@@ -100,10 +111,11 @@ def tick_angle(tick: int) -> float:
 
 
 # -- candidates: each returns a function running n cycles and giving back its failure count -----------
+# (the candidates stay open side by side on one simulator: their ports are opened without the lock)
 def make_bus(path: Path, baud: int) -> tuple[Callable[[int], int], Callable[[], None]]:
     cfg = Config().with_overrides(port=str(path), baud=baud)
     cfg = replace(cfg, bus=replace(cfg.bus, watchdog_ms=0))
-    bus = DxlBus.from_config(cfg, read_velocity=False)
+    bus = DxlBus.from_config(cfg, read_velocity=False, exclusive=False)
     bus.open()
     angles = [(tick_angle(a), tick_angle(b)) for a, b in (goal_ticks(i) for i in range(200))]
 
@@ -122,7 +134,7 @@ def make_bus(path: Path, baud: int) -> tuple[Callable[[int], int], Callable[[], 
 def make_bus_cycle(path: Path, baud: int) -> tuple[Callable[[int], int], Callable[[], None]]:
     cfg = Config().with_overrides(port=str(path), baud=baud)
     cfg = replace(cfg, bus=replace(cfg.bus, watchdog_ms=0))
-    bus = DxlBus.from_config(cfg, read_velocity=False)
+    bus = DxlBus.from_config(cfg, read_velocity=False, exclusive=False)
     bus.open()
     angles = [(tick_angle(a), tick_angle(b)) for a, b in (goal_ticks(i) for i in range(200))]
 
@@ -169,7 +181,7 @@ def make_sdk_busport(path: Path, baud: int) -> tuple[Callable[[int], int], Calla
     """The SDK's groups on the bus's port handler: its packet code's cost without the busy-wait."""
     from bridge.servo.port import BusPort
 
-    port = BusPort(str(path), baud, usb_latency_s=0.001, return_delay_s=0.0)
+    port = BusPort(str(path), baud, usb_latency_s=0.001, return_delay_s=0.0, exclusive=False)
     port.open()
     return make_sdk(path, baud, port)
 
@@ -238,7 +250,7 @@ def waiting(path: Path, baud: int) -> None:
     packet = sdk.PacketHandler(2.0)
     stock = sdk.PortHandler(str(path))
     assert stock.openPort() and stock.setBaudRate(baud)
-    ours = BusPort(str(path), baud, usb_latency_s=0.001)
+    ours = BusPort(str(path), baud, usb_latency_s=0.001, exclusive=False)
     ours.open()
     link = DxlLink(ours, 2)
     print(f"\n## waiting for replies at {baud} bit/s (usb_latency_ms 1 for ours), 10 each, median")
@@ -270,7 +282,9 @@ def serial_work(path: Path, baud: int, n: int = 2000) -> str:
     (parse, CRC, radians, the reading), and ``write_goals`` (radians to ticks, clamping, encoding, the
     write). This is the work the raw loop does not do, on the cycle's critical path."""
     cfg = Config().with_overrides(port=str(path), baud=baud)
-    bus = DxlBus.from_config(replace(cfg, bus=replace(cfg.bus, watchdog_ms=0)), read_velocity=False)
+    bus = DxlBus.from_config(
+        replace(cfg, bus=replace(cfg.bus, watchdog_ms=0)), read_velocity=False, exclusive=False
+    )
     bus.open()
     assert bus.link is not None
     port = bus.link.port
@@ -367,14 +381,33 @@ def main() -> int:
     ap.add_argument("--rounds", type=int, default=10)
     ap.add_argument("--cycles", type=int, default=1000, help="cycles per round (naive: a quarter)")
     ap.add_argument("--scenario", choices=["all", *SCENARIOS], default="all")
+    ap.add_argument(
+        "--load", type=int, default=0, help="busy loops beside the run (the simulator at FIFO 60)"
+    )
+    ap.add_argument("--priority", type=int, default=0, help="the benchmark's thread at SCHED_FIFO (0: plain)")
     args = ap.parse_args()
+    from bridge.daemon.realtime import enter_loop, leave_loop
+
     load = os.getloadavg()
     print(f"# {os.cpu_count()} CPUs, load average {load[0]:.2f}, {load[1]:.2f}, {load[2]:.2f} at start")
     print(f"# {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, Python {sys.version.split()[0]}")
+    Sim.fifo = args.load > 0 and os.geteuid() == 0
+    busy = [subprocess.Popen([sys.executable, "-c", "while 1: pass"]) for _ in range(args.load)]
+    status = enter_loop(args.priority, lock_memory=True)
+    sim_text = ", the simulator at SCHED_FIFO 60" if Sim.fifo else ""
+    thread_text = f"SCHED_FIFO {status.priority}" if status.priority else "normal scheduling"
+    notes = "".join(f"; {p}" for p in status.problems)
+    print(f"# {args.load} busy loops beside it{sim_text}; this thread: {thread_text}{notes}")
     names = list(SCENARIOS) if args.scenario == "all" else [args.scenario]
-    with tempfile.TemporaryDirectory(prefix="bench-servo-") as tmp:
-        for k, name in enumerate(names):
-            scenario(name, args.rounds, args.cycles, Path(tmp), first=k == 0)
+    try:
+        with tempfile.TemporaryDirectory(prefix="bench-servo-") as tmp:
+            for k, name in enumerate(names):
+                scenario(name, args.rounds, args.cycles, Path(tmp), first=k == 0)
+    finally:
+        leave_loop(status)
+        for b in busy:
+            b.kill()
+            b.wait()
     return 0
 
 

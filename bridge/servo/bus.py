@@ -91,7 +91,10 @@ class DxlBus:
         *,
         read_velocity: bool = True,
         timeout_slack_s: float = DEFAULT_SLACK_S,
+        exclusive: bool = True,
     ) -> None:
+        """``exclusive``: the port is opened with its lock (:class:`~bridge.servo.port.BusPort`); a
+        benchmark that runs several handlers side by side on one simulator opens it without."""
         if not joints:
             raise ValueError("a bus needs at least one joint")
         self.config = bus
@@ -104,6 +107,7 @@ class DxlBus:
         self._proto: BusProtocol = protocol_of(bus.protocol)  # what differs by protocol, picked once
         self._read_velocity = read_velocity
         self._slack = timeout_slack_s
+        self._exclusive = exclusive
         self._masks = tuple(self._proto.shutdown_mask(tuple(j.config.shutdown)) for j in self._joints)
         #: each joint's Firmware Version, read at setup
         self.firmware: tuple[int, ...] = ()
@@ -164,6 +168,7 @@ class DxlBus:
         *,
         read_velocity: bool = True,
         timeout_slack_s: float = DEFAULT_SLACK_S,
+        exclusive: bool = True,
     ) -> DxlBus:
         """The bus a whole config describes (``[bus]``, ``[[joints]]``, ``[policy]``)."""
         return cls(
@@ -173,6 +178,7 @@ class DxlBus:
             clock,
             read_velocity=read_velocity,
             timeout_slack_s=timeout_slack_s,
+            exclusive=exclusive,
         )
 
     # -- the ServoBus interface -------------------------------------------------------------------------
@@ -391,7 +397,13 @@ class DxlBus:
     # -- connecting and setup ---------------------------------------------------------------------------
     def _connect(self) -> None:
         cfg = self.config
-        port = BusPort(cfg.port, cfg.baud, usb_latency_s=cfg.usb_latency_ms / 1000.0, slack_s=self._slack)
+        port = BusPort(
+            cfg.port,
+            cfg.baud,
+            usb_latency_s=cfg.usb_latency_ms / 1000.0,
+            slack_s=self._slack,
+            exclusive=self._exclusive,
+        )
         port.open()
         link = DxlLink(port, self._protocol)
         for attempt in range(1, SETUP_ATTEMPTS + 1):

@@ -99,6 +99,21 @@ def test_missing_servo_and_missing_port(start_sim: SimFactory) -> None:
     assert str(exc.value) == f"{sim.path.with_name('nothing')}: cannot open: No such file or directory"
 
 
+def test_a_second_bus_on_the_same_port_is_refused_and_the_first_keeps_steering(start_sim: SimFactory) -> None:
+    sim = start_sim()
+    first = DxlBus.from_config(rig(sim.path))
+    assert first.open().positions == (0.0, 0.0)
+    with pytest.raises(ServoBusError) as exc:
+        DxlBus.from_config(rig(sim.path)).open()
+    assert str(exc.value) == f"{sim.path}: cannot open: in use by another program (it holds the port's lock)"
+    assert first.write_goals((0.5, 0.25))
+    assert first.read().connected
+    side_by_side = DxlBus.from_config(rig(sim.path), exclusive=False)  # a benchmark's handlers
+    assert side_by_side.open().connected
+    side_by_side.close()
+    first.close()
+
+
 def test_a_limit_no_tick_can_hold_is_refused_before_any_port_is_opened() -> None:
     cfg = rig("/nonexistent")
     bad = dataclasses.replace(cfg.joints[0], zero_tick=100)
