@@ -197,7 +197,12 @@ def make_naive(path: Path, baud: int) -> tuple[Callable[[int], int], Callable[[]
             for servo_id, tick in zip(IDS, goal_ticks(i), strict=True):
                 packet.write4ByteTxRx(port, servo_id, A_GOAL, tick)
             for servo_id in IDS:
-                _, comm, _ = packet.read4ByteTxRx(port, servo_id, A_PRESENT)
+                try:
+                    _, comm, _ = packet.read4ByteTxRx(port, servo_id, A_PRESENT)
+                except IndexError:
+                    # the SDK took a late status of a timed-out write (no parameters) as this read's
+                    # reply, reported success and indexed past its end
+                    comm = sdk.COMM_RX_CORRUPT
                 if comm != sdk.COMM_SUCCESS:
                     fails += 1
         return fails

@@ -180,6 +180,8 @@ class _Step:
     def gain(self) -> float:
         f = 1.0
         held = self.s.buttons
+        if not held:
+            return f
         for number, (kind, _) in self.p.buttons.items():
             if held >> (number - 1) & 1:
                 if kind == "fine":
@@ -189,6 +191,8 @@ class _Step:
         return f
 
     def held_kind(self, kind: str) -> tuple[bool, str]:
+        if not self.s.buttons:  # the usual case, asked on every step
+            return False, ""
         for number, (k, arg) in self.p.buttons.items():
             if k == kind and self.s.buttons >> (number - 1) & 1:
                 return True, arg
