@@ -109,7 +109,13 @@ class ReplayRun:
                     self._settle_start = now
             return [self._goto(self.t_play)], None
         if self.phase == "settle":
-            if state.command == state.target and self._present_at_goal(state):
+            # at rest on the target: a command that landed still carries the landing step's velocity,
+            # and a shorter step after it (a late tick, then one on time) can carry it past and back
+            if (
+                state.command == state.target
+                and state.velocity == (0.0, 0.0, 0.0)
+                and self._present_at_goal(state)
+            ):
                 self.phase = "done"
                 self.arrived = True
             elif now - self._settle_start > self.arrival_timeout:
