@@ -423,6 +423,7 @@ class DxlBus:
                     port.close()
                     raise ServoBusError(f"{cfg.port}: setup failed: {exc}") from None
                 log.info("%s: setup attempt %d failed (%s); again", cfg.port, attempt, exc)
+                port.wait_quiet()  # the failed attempt's late reply must not answer the next one
             except ServoBusError:
                 port.close()
                 raise

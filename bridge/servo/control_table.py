@@ -462,8 +462,12 @@ def model_name(model_number: int) -> str:
 
 
 def with_article(name: str) -> str:
-    """``"an XM430-W350"``, ``"a MX-28"``: a model name as a sentence needs it (as it is read aloud)."""
-    return f"{'an' if name[:1].upper() in 'AEFHILMNORSX' else 'a'} {name}"
+    """``"an XM430-W350"``, ``"an MX-28"``, ``"an unknown (250)"``: a model name as a sentence needs it
+    (a model's letters as they are read aloud, a word by its first vowel)."""
+    first = name[:1]
+    if first.islower():
+        return f"{'an' if first in 'aeiou' else 'a'} {name}"
+    return f"{'an' if first.upper() in 'AEFHILMNORSX' else 'a'} {name}"
 
 
 def table_for(model_number: int, protocol: int = 2) -> ModelTable | None:

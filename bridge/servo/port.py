@@ -196,6 +196,24 @@ class BusPort(dynamixel_sdk.PortHandler):  # type: ignore[misc]  # the SDK ships
         except _IO_ERRORS as exc:
             raise self._gone(exc) from None
 
+    def wait_quiet(self, silence_s: float = 0.02, limit_s: float = 0.5) -> int:
+        """Discard what arrives until the line has been silent for ``silence_s`` (at most ``limit_s``
+        in all), then the input buffer: a late reply to an earlier transaction is gone before the next
+        one (Protocol 2.0 has no sequence number to tell it from the next one's reply). The bytes
+        discarded."""
+        start = time.monotonic()
+        dropped = 0
+        while True:
+            now = time.monotonic()
+            if now - start >= limit_s:
+                break
+            got = self.receive(4096, min(now + silence_s, start + limit_s))
+            if not got:
+                break
+            dropped += len(got)
+        self.flush_input()
+        return dropped
+
     def receive(self, max_bytes: int, deadline: float) -> bytes:
         """Bytes that arrive before ``deadline`` (``time.monotonic``), up to ``max_bytes``; ``b""`` when
         none did. Waits in the kernel; :class:`PortGoneError` when the port hangs up or fails."""

@@ -135,11 +135,20 @@ def check_models(link: DxlLink, joints: Sequence[Joint]) -> None:
     (``PING_ATTEMPTS``): a busy bus is not a missing servo."""
     port = link.port
     for j in joints:
-        number = None
-        for _ in range(PING_ATTEMPTS):
-            number = link.ping(j.servo_id)
-            if number is not None:
-                break
+        number = _ping(link, j.servo_id)
+        if number is not None and number != j.table.model_number:
+            # A late reply to an earlier transaction (a setup attempt that timed out on a busy machine)
+            # is taken for the ping's by the SDK when its ID matches: the line is let go quiet and the
+            # servo asked again. A servo of another model gives the same answer twice.
+            dropped = port.wait_quiet()
+            log.info(
+                "%s: ID %d answered model %d; asking again (%d late bytes)",
+                j.label,
+                j.servo_id,
+                number,
+                dropped,
+            )
+            number = _ping(link, j.servo_id)
         if number is None:
             raise ServoBusError(
                 f"{j.label}: no reply from ID {j.servo_id} at {port.baudrate} bit/s on {port.port_name} "
@@ -151,6 +160,15 @@ def check_models(link: DxlLink, joints: Sequence[Joint]) -> None:
                 f"{j.key('model')}: ID {j.servo_id} is {with_article(found)} (model number {number}); "
                 f"the config says {j.config.model}"
             )
+
+
+def _ping(link: DxlLink, servo_id: int) -> int | None:
+    """The model number ``servo_id`` answers, pinged up to ``PING_ATTEMPTS`` times; None: no reply."""
+    for _ in range(PING_ATTEMPTS):
+        number = link.ping(servo_id)
+        if number is not None:
+            return number
+    return None
 
 
 def _targets(j: Joint, bus: BusConfig) -> list[tuple[Item, int, str]]:

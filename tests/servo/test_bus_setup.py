@@ -99,6 +99,33 @@ def test_missing_servo_and_missing_port(start_sim: SimFactory) -> None:
     assert str(exc.value) == f"{sim.path.with_name('nothing')}: cannot open: No such file or directory"
 
 
+def test_a_late_reply_in_front_of_the_ping_is_not_taken_for_the_model(start_sim: SimFactory) -> None:
+    """A setup attempt that timed out on a busy machine: its Read's reply (Return Delay Time 250, ID 1)
+    arrives in front of the next attempt's ping reply. The stock SDK takes it for the ping's (the ID
+    matches) and reads model number 250 out of it; setup must not stop on that."""
+    from firmware_sim.dxl.protocol2 import encode_status
+
+    sim = start_sim()
+    late = encode_status(1, 0, bytes([250, 0]))
+    sim.ctl(cmd="garbage", bytes=late.hex(" "), when="next_reply")
+    bus = DxlBus.from_config(rig(sim.path))
+    assert bus.open().positions == (0.0, 0.0)
+    bus.close()
+
+
+def test_a_servo_of_another_model_is_still_refused(start_sim: SimFactory) -> None:
+    sim = start_sim()
+    cfg = rig(sim.path)
+    other = dataclasses.replace(
+        cfg, joints=(dataclasses.replace(cfg.joints[0], model="XM430-W350"), cfg.joints[1])
+    )
+    with pytest.raises(SetupError) as exc:
+        DxlBus.from_config(other).open()
+    assert str(exc.value) == (
+        "joints[0].model (pan): ID 1 is an XL430-W250 (model number 1060); the config says XM430-W350"
+    )
+
+
 def test_a_second_bus_on_the_same_port_is_refused_and_the_first_keeps_steering(start_sim: SimFactory) -> None:
     sim = start_sim()
     first = DxlBus.from_config(rig(sim.path))

@@ -82,6 +82,9 @@ def test_models_and_bauds() -> None:
     )
     assert table_for(1060) is XL430_W250 and table_for(12, 1) is AX_12A and table_for(12) is None
     assert with_article("XM430-W350") == "an XM430-W350" and with_article("MX-28") == "an MX-28"
+    assert (
+        with_article("unknown (250)") == "an unknown (250)" and with_article("XC330-M288") == "an XC330-M288"
+    )
     assert XL430_W250.baud_index(1_000_000) == 3 and XL430_W250.baud_index(4_500_000) == 7
     assert XC330_M288.baud_index(4_500_000) is None
     assert AX_12A.baud_index(57600) == 34  # 2 Mbit/s / 35 = 57143, within 3 %
