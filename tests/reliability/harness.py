@@ -111,6 +111,12 @@ class Bridge:
     records: list[Record] = field(default_factory=list)
     _cond: threading.Condition = field(default_factory=threading.Condition)
     _threads: list[threading.Thread] = field(default_factory=list)
+    _log_thread: threading.Thread | None = None
+
+    def _log_reading(self) -> bool:
+        """The log's reader has not reached its end yet (after the exit it still may be: a loaded
+        machine runs it late)."""
+        return self._log_thread is not None and self._log_thread.is_alive()
 
     # -- waiting ------------------------------------------------------------------------------------
     def _wait(self, what: str, found: Callable[[], Any], timeout: float) -> Any:
@@ -121,7 +127,8 @@ class Bridge:
                 if got is not None and got is not False:
                     return got
                 left = deadline - time.monotonic()
-                if left <= 0 or (self.proc.poll() is not None and what != "exit"):
+                exited = self.proc.poll() is not None and what != "exit"
+                if left <= 0 or (exited and not self._log_reading()):
                     tail = "\n".join(line for _, line in self.log[-15:])
                     raise AssertionError(
                         f"timed out waiting for {what} (exit code {self.proc.poll()}); log tail:\n{tail}"
@@ -153,6 +160,9 @@ class Bridge:
             return self.records[-1]
 
     def has_log(self, text: str) -> bool:
+        """Whether a line so far has ``text``; after the exit, the whole log (read to its end)."""
+        if self.proc.poll() is not None and self._log_thread is not None:
+            self._log_thread.join(10.0)
         with self._cond:
             return any(text in line for _, line in self.log)
 
@@ -271,6 +281,7 @@ def start_bridge(
     th = threading.Thread(target=read_log, daemon=True)
     th.start()
     b._threads.append(th)
+    b._log_thread = th
     if wait:
         try:
             b.wait_log("steering (")
