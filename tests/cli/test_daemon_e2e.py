@@ -120,7 +120,9 @@ def test_scripted_motion_ends_where_the_rotation_core_says(
     assert abs(last[5] - pan) <= TICK_DEG and abs(last[6] - tilt) <= TICK_DEG
     check_bounds(rows)
     assert summary["limit_violations"] == 0
-    assert summary["latency_count"] >= 10
+    # the reports' input-to-wire latency is measured (30 reports 10 ms apart; a starved reader takes
+    # them in fewer batches, one sample a batch: a loaded CI run saw a single one)
+    assert summary["latency_count"] >= 1
 
 
 def test_a_recording_replays_through_the_daemon(tmp_path: Path, sim: Sim, umockdev_run: str) -> None:

@@ -49,13 +49,20 @@ def read_back(sim: Sim) -> list[tuple[int, int]]:
     assert port.openPort() and port.setBaudRate(1_000_000)
     ph = sdk.PacketHandler(2.0)
     out = []
+
+    def read1(servo: int, address: int) -> int:
+        # a reply that did not come (the simulator starved on a loaded machine) is asked for again, as an
+        # SDK user would; three silences in a row fail
+        for _ in range(3):
+            value, comm, _ = ph.read1ByteTxRx(port, servo, address)
+            if comm not in (sdk.COMM_RX_TIMEOUT, sdk.COMM_RX_FAIL, sdk.COMM_RX_CORRUPT):
+                break
+        assert comm == sdk.COMM_SUCCESS, ph.getTxRxResult(comm)
+        return int(value)
+
     try:
         for servo in (1, 2):
-            torque, comm, _ = ph.read1ByteTxRx(port, servo, TORQUE_ENABLE)
-            assert comm == sdk.COMM_SUCCESS, ph.getTxRxResult(comm)
-            wd, comm, _ = ph.read1ByteTxRx(port, servo, BUS_WATCHDOG)
-            assert comm == sdk.COMM_SUCCESS, ph.getTxRxResult(comm)
-            out.append((torque, wd))
+            out.append((read1(servo, TORQUE_ENABLE), read1(servo, BUS_WATCHDOG)))
     finally:
         port.closePort()
     return out
