@@ -57,8 +57,10 @@ class Rig:
         try:
             return wait_for(there, f"the servos at rest at ({pan}, {tilt})")
         except AssertionError as exc:
+            tail = "\n".join(line for _, line in self.bridge.log[-15:])
             raise AssertionError(
-                f"{exc}; read {last[-3:]}; the daemon's newest record {self.bridge.latest().raw}"
+                f"{exc}; read {last[-3:]}; the daemon's newest record {self.bridge.latest().raw}; "
+                f"log tail:\n{tail}"
             ) from None
 
 
@@ -76,7 +78,9 @@ def wait_for(pred: Callable[[], Any], what: str, timeout: float = 30.0) -> Any:
 def rig(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Rig]:
     tmp = tmp_path_factory.mktemp("protocols")
     sim = launch(tmp)
-    config = write_config(tmp, sim, policy={"rate_timeout_s": 0.2})
+    # the Bus Watchdog at 500 ms: a loaded machine's stall must not restart the servos from where they
+    # are, dropping the command under test (the watchdog's own tests are in tests/reliability)
+    config = write_config(tmp, sim, bus={"watchdog_ms": 500}, policy={"rate_timeout_s": 0.2})
     bridge = start_bridge(tmp, config, extra=["--visca", f"{VISCA_HOST}:0", "--rotctld", "0"])
     try:
         log = "\n".join(line for _, line in bridge.log)

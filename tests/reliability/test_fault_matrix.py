@@ -553,7 +553,9 @@ def test_trackball_unplugged_and_replugged(tmp_path: Path, sim: Sim) -> None:
     from bridge.daemon.loop import Daemon, TickInfo
     from bridge.hid import fake
 
-    cfg = load_config(write_config(tmp_path, sim))
+    # the Bus Watchdog at 500 ms: a loaded machine's stall must not restart the servos from where they
+    # are (that moves the target, which this case asserts still); the watchdog's own cases are above
+    cfg = load_config(write_config(tmp_path, sim, bus={"watchdog_ms": 500}))
     cfg = dataclasses.replace(cfg, socket=dataclasses.replace(cfg.socket, enabled=False))
     backend = fake.FakeHidBackend()
     spec = fake.FakeDeviceSpec(SLIMBLADE_DESCRIPTOR, 0x047D, 0x2041, product="SlimBlade Trackball")

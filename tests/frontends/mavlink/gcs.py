@@ -70,7 +70,13 @@ class Rig:
             p = self.servo()
             return p if there(p) and there(self.goal()) else None
 
-        got: tuple[float, float] = wait_for(found, f"the servos at ({pan}, {tilt})")
+        try:
+            got: tuple[float, float] = wait_for(found, f"the servos at ({pan}, {tilt})")
+        except AssertionError as exc:
+            tail = "\n".join(line for _, line in self.bridge.log[-15:])
+            raise AssertionError(
+                f"{exc} (present {self.servo()}, goal {self.goal()}); log tail:\n{tail}"
+            ) from None
         return got
 
     def still(self, span: float = 0.4) -> tuple[float, float]:
@@ -198,7 +204,10 @@ def rig_config(tmp: Path, sim: Sim, *, mavlink: dict[str, Any] | None = None,
     cfg = dataclasses.replace(
         cfg,
         joints=js,
-        bus=dataclasses.replace(cfg.bus, port=str(sim.path), usb_latency_ms=10.0),
+        # the Bus Watchdog armed, but at 500 ms: a loaded test machine's stall of a normal-priority daemon
+        # must not restart the servos from where they are (dropping the command under test); the
+        # watchdog's own tests are in tests/reliability
+        bus=dataclasses.replace(cfg.bus, port=str(sim.path), usb_latency_ms=10.0, watchdog_ms=500),
         motion=dataclasses.replace(cfg.motion, home_pan_deg=0.0, home_tilt_deg=0.0),
         policy=dataclasses.replace(cfg.policy, lease_ttl_s=1.0, rate_timeout_s=0.3),
         mavlink=dataclasses.replace(cfg.mavlink, controller_timeout_s=1.0, **(mavlink or {})),
