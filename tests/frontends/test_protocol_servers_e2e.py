@@ -80,7 +80,9 @@ def rig(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Rig]:
     sim = launch(tmp)
     # the Bus Watchdog at 500 ms: a loaded machine's stall must not restart the servos from where they
     # are, dropping the command under test (the watchdog's own tests are in tests/reliability)
-    config = write_config(tmp, sim, bus={"watchdog_ms": 500}, policy={"rate_timeout_s": 0.2})
+    # the rate's deadman at 0.5 s: the rate keeper refreshes every third of it from a normal-priority
+    # thread, which a loaded machine starved past 0.2 s
+    config = write_config(tmp, sim, bus={"watchdog_ms": 500}, policy={"rate_timeout_s": 0.5})
     bridge = start_bridge(tmp, config, extra=["--visca", f"{VISCA_HOST}:0", "--rotctld", "0"])
     try:
         log = "\n".join(line for _, line in bridge.log)
@@ -164,9 +166,9 @@ def test_rotctl_steers_the_servos_and_its_move_outlives_the_connection(rig: Rig,
     )
     assert rotctl("M", "16", "50").returncode == 0  # right (CW) at 15 deg/s; rotctl quits
     left = time.monotonic()
-    # four times the 0.2 s deadman after the client went, the target still turns
-    rec = rig.bridge.wait_record(lambda r: r.t > left + 0.8, "a record 0.8 s later")
-    assert rec.target[0] < pan - 10.0 and rec.goal != rec.target
+    # four times the 0.5 s deadman after the client went, the target still turns (15 deg/s)
+    rec = rig.bridge.wait_record(lambda r: r.t > left + 2.0, "a record 2 s later")
+    assert rec.target[0] < pan - 25.0 and rec.goal != rec.target
     assert rotctl("S").returncode == 0
     stopped = rig.bridge.wait_record(lambda r: r.goal == r.target, "the move stopped", after=time.monotonic())
     rig.wait_servos(*stopped.target)

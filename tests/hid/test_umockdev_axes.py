@@ -217,7 +217,9 @@ def test_change_only_joystick_holds_its_deflection(run: dict[str, Any]) -> None:
     idle = run["joystick"]["idle"]
     assert len(idle) >= 10  # about a second of polls with no report
     assert {(x, pan) for _t, x, pan in idle} == {(1.0, -MAX)}  # still full right, still panning right
-    assert idle[-1][0] - idle[0][0] > 0.5
+    # the recording holds it still for about a second; a loaded machine reads its first report late,
+    # which shortens the silence seen (a loaded CI run saw 0.48 s)
+    assert idle[-1][0] - idle[0][0] > 0.2
 
 
 @pytest.mark.parametrize("sel", ["usage:multi-axis", "054c:05c4", "joystick"])

@@ -109,7 +109,8 @@ def rig() -> Iterator[Rig]:
             dataclasses.replace(cfg.joints[0]),
             dataclasses.replace(cfg.joints[1], min_deg=0.0, max_deg=90.0),
         ],
-        policy=dataclasses.replace(cfg.policy, rate_timeout_s=0.15),
+        policy=dataclasses.replace(cfg.policy, rate_timeout_s=0.5),  # the keeper refreshes every third
+        # of it from a normal-priority thread: 0.15 s was starved out on a loaded machine
         motion=dataclasses.replace(cfg.motion, max_speed_deg_s=1000.0, max_accel_deg_s2=50000.0),
     )
     servers: list[RotctldServer] = []

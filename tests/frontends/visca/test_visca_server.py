@@ -100,7 +100,8 @@ def rig() -> Iterator[Rig]:
     cfg = Config()
     cfg = dataclasses.replace(
         cfg,
-        policy=dataclasses.replace(cfg.policy, rate_timeout_s=0.15),
+        policy=dataclasses.replace(cfg.policy, rate_timeout_s=0.5),  # the keeper refreshes every third
+        # of it from a normal-priority thread: 0.15 s was starved out on a loaded machine
         motion=dataclasses.replace(cfg.motion, max_speed_deg_s=1000.0, max_accel_deg_s2=50000.0),
     )
     servers: list[ViscaServer] = []
@@ -193,7 +194,7 @@ def test_the_client_goes_to_positions_and_reads_back_where_the_servos_are(visca:
 def test_the_client_drives_until_told_to_stop(visca: Rig, camera: Camera) -> None:
     camera.pantilt(-12, 0)  # left at 0Ch: 30 deg/s, until another command
     wait_for(lambda: visca.servos_deg()[0] > 5.0, "the drive under way")
-    # the server keeps the rate alive: many times the 0.15 s deadman later it still turns, at 30 deg/s
+    # the server keeps the rate alive: many times the 0.5 s deadman later it still turns, at 30 deg/s
     first = visca.service.view.pose()
     start = visca.server.keeper.refreshes
     wait_for(lambda: visca.server.keeper.refreshes >= start + 8, "eight refreshes of the drive")
