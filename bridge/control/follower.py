@@ -15,6 +15,8 @@ Each step, the desired speed toward the target is the largest that can still sto
 ``brake(d, b) = sqrt(b^2 dt^2 / 4 + 2 b d) - b dt / 2`` (braking along it takes exactly ``b dt`` per step);
 the velocity moves toward ``s* e / d`` by at most ``a dt``. When it reaches ``e / dt`` the step lands on the
 target exactly (that last step is at most ``a dt`` fast, so stopping after it is within the bound too).
+On the target that velocity runs out within the bound while the command stays there, whatever the next
+step's length (a shorter one would otherwise carry it past the target and back).
 
 Limits: a command chasing a moving target lags it on a curve, which could leave the box of joint limits
 even though the target never does. So each velocity component moving toward a limit is capped by
@@ -64,6 +66,14 @@ def follow(
     e = [g - x for g, x in zip(target, p, strict=True)]
     d = math.hypot(*e)
     adt = max_accel * dt
+    if d == 0.0:
+        # On the target with the landing step's velocity (at most ``a dt`` of that step): it runs out
+        # within the acceleration bound while the command stays on the target. Carried on, a step shorter
+        # than the landing one (a tick on time after a late one) would take the command past the target
+        # and back.
+        vn = math.hypot(*v)
+        k = 0.0 if vn <= adt else 1.0 - adt / vn
+        return p, tuple(c * k for c in v)
     land = False
     if d > 0.0:
         reach = d / dt

@@ -25,6 +25,27 @@ def test_arrives_exactly_and_stops() -> None:
     assert v == (0.0, 0.0, 0.0)
 
 
+@pytest.mark.parametrize("after", [0.005, 0.001, 0.0001])
+def test_a_landed_command_stays_on_the_target_whatever_the_next_step(after: float) -> None:
+    """The landing step leaves the velocity it landed with (at most a dt); a shorter step after it (a
+    tick on time after a late one, an input batch between ticks) used to carry the command past the
+    target and back. The velocity runs out within the bound, the command on the target."""
+    p, v = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+    target = (math.radians(30.0), math.radians(10.0), 0.0)
+    while p != target:
+        p, v = follow(p, v, target, 0.02, VMAX, AMAX, LO, HI)
+    landed = math.hypot(*v)
+    assert 0.0 < landed <= AMAX * 0.02 * (1 + 1e-12)
+    for _ in range(1000):
+        before = v
+        p, v = follow(p, v, target, after, VMAX, AMAX, LO, HI)
+        assert p == target
+        assert math.hypot(*(a - b for a, b in zip(v, before, strict=True))) <= AMAX * after * (1 + 1e-12)
+        if v == (0.0, 0.0, 0.0):
+            break
+    assert v == (0.0, 0.0, 0.0)
+
+
 def test_trapezoid_reaches_the_speed_limit_on_a_long_move() -> None:
     p, v = (math.radians(-160.0), 0.0, 0.0), (0.0, 0.0, 0.0)
     target = (math.radians(160.0), 0.0, 0.0)
