@@ -46,6 +46,7 @@ log = logging.getLogger(__name__)
 GENTLE_EFFORT = 0.25  # fraction of the stall current / PWM range the motor may use
 STILL_TICKS = 3  # the shaft counts as still when it moves less than this ...
 STILL_S = 0.15  # ... for this long
+RETURN_STILL_S = 2.0  # ... on the way back to where the joint started (nothing stops it there)
 STALL_ERROR_TICKS = 20  # a following error this large at a still shaft is a stop
 MOVED_TICKS = 12  # a joint that moves less than this in both directions "does not move"
 POLL_S = 0.005
@@ -157,14 +158,23 @@ def _seek(
 
 
 def move_to(
-    link: DxlLink, sid: int, table: ModelTable, goal: int, clock: Clock, timeout_s: float = 30.0
+    link: DxlLink,
+    sid: int,
+    table: ModelTable,
+    goal: int,
+    clock: Clock,
+    timeout_s: float = 30.0,
+    *,
+    still_s: float = STILL_S,
 ) -> int:
     """Goal Position ``goal``, then wait until the shaft is there and the servo's profile over (or the
     shaft stops short); the present tick.
 
-    A shaft still for :data:`STILL_S` has stopped short only once the servo's own profile is over
+    A shaft still for ``still_s`` has stopped short only once the servo's own profile is over
     (Moving Status bit 1, "Profile Ongoing", clear where the model has it): a shaft held at a stop
-    while the profile runs back out of it is still on its way."""
+    while the profile runs back out of it is still on its way. A move back to where the joint was (no
+    stop in the way) gives a longer ``still_s``: a shaft that merely looked still (a bus or a servo
+    late on a busy machine) is waited for, not left short with its torque going off."""
     t = table.item
     link.write_item(sid, t("Goal Position"), goal)
     deadline = clock.monotonic() + timeout_s
@@ -177,7 +187,7 @@ def move_to(
             return p
         if abs(p - last) >= STILL_TICKS:
             last, still_since = p, clock.monotonic()
-        elif clock.monotonic() - still_since >= STILL_S:
+        elif clock.monotonic() - still_since >= still_s:
             if not _profile_ongoing(link, sid, table):
                 return p
             still_since = clock.monotonic()
@@ -220,7 +230,7 @@ def find_stops(
                 "is it blocked, or its power off?"
             )
         progress(f"back to tick {start}")
-        move_to(link, sid, table, start, clock)
+        move_to(link, sid, table, start, clock, still_s=RETURN_STILL_S)
         return Stops(low, high, start)
     except BaseException as exc:
         failure = exc
@@ -244,7 +254,7 @@ def nudge(
         _gentle(link, sid, table, speed_raw)
         start = link.read_item(sid, table.item("Present Position"))
         reached = move_to(link, sid, table, start + delta, clock)
-        move_to(link, sid, table, start, clock)
+        move_to(link, sid, table, start, clock, still_s=RETURN_STILL_S)
         return start, reached
     finally:
         saved.restore(link, sid, table)
