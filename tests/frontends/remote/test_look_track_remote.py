@@ -52,9 +52,13 @@ def served() -> Iterator[tuple[Daemon, object]]:
 
 def test_look_and_track_over_zenoh(served: tuple[Daemon, object], tmp_path: Path) -> None:
     daemon, client = served
-    [(_, look)] = request(
-        client, "site/a", {"cmd": "look", "enu": [0.0, 10.0, 10.0], "client": "bob"}, timeout=3.0
-    )
+    # the first query goes out once the client's session has reached the gimbal's (a loaded machine
+    # connects them late: a query before that gets no reply); a look is idempotent
+    end = time.monotonic() + 20.0
+    while not (got := request(client, "site/a", {"cmd": "look", "enu": [0.0, 10.0, 10.0], "client": "bob"},
+                              timeout=3.0)):  # fmt: skip
+        assert time.monotonic() < end, "no reply to a look in 20 s"
+    [(_, look)] = got
     assert look == {"ok": True, "az_deg": 0.0, "el_deg": 45.0, "pan_deg": 0.0, "tilt_deg": 45.0,
                     "flipped": False, "range_m": 14.142}  # fmt: skip
     tle = tmp_path / "iss.txt"
