@@ -53,15 +53,22 @@ def test_the_stops_found_and_the_joint_back_at_its_start(model: str, lo: int, hi
     assert link.read_item(1, table.item("Operating Mode")) == 3
 
 
+def _driving(model: str, stops: tuple[int, int]) -> tuple[Any, FakeClock]:
+    """``_rig`` with the servo in extended position mode at 360 deg/s, torque on (as find_stops drives)."""
+    link, clock = _rig(model, stops)
+    t = MODELS[model].item
+    link.write_item(1, t("Operating Mode"), 4)
+    link.write_item(1, t("Profile Velocity"), profile_velocity_raw(360.0, model))
+    link.write_item(1, t("Torque Enable"), 1)
+    return link, clock
+
+
 def test_a_shaft_held_at_a_stop_while_the_profile_runs_back_is_still_on_its_way() -> None:
     # Driven into the stop, the servo's profile goes on past it; the goal set back, the profile takes
     # its time to come out of the stop again, and the shaft stays still meanwhile -- longer than STILL_S.
-    link, clock = _rig("XL430-W250", (1000, 3000))
+    link, clock = _driving("XL430-W250", (1000, 3000))
     table = MODELS["XL430-W250"]
     t = table.item
-    link.write_item(1, t("Operating Mode"), 4)
-    link.write_item(1, t("Profile Velocity"), profile_velocity_raw(360.0, "XL430-W250"))
-    link.write_item(1, t("Torque Enable"), 1)
     link.write_item(1, t("Goal Position"), 3000 + 4096)
     clock.advance(0.5 + 2 * STILL_S)  # the profile is 2 * STILL_S past the stop (about 1230 ticks)
     assert link.read_item(1, t("Present Position")) == 3000
@@ -70,12 +77,8 @@ def test_a_shaft_held_at_a_stop_while_the_profile_runs_back_is_still_on_its_way(
 
 
 def test_a_shaft_that_stops_short_is_reported_where_it_stopped() -> None:
-    link, clock = _rig("XL430-W250", (1000, 3000))
+    link, clock = _driving("XL430-W250", (1000, 3000))
     table = MODELS["XL430-W250"]
-    t = table.item
-    link.write_item(1, t("Operating Mode"), 4)
-    link.write_item(1, t("Profile Velocity"), profile_velocity_raw(360.0, "XL430-W250"))
-    link.write_item(1, t("Torque Enable"), 1)
     began = clock.monotonic()
     assert move_to(link, 1, table, 4000, clock) == 3000
     # still at the stop from 952 ticks on; said once the profile is over too (1952 ticks at 4096/s)
